@@ -1,0 +1,111 @@
+//! Errors of the model crate: one enum, structured fields.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in `motodyn-model`.
+///
+/// Policy: bad input (a parameter file, a state, a model name) is an `Err` naming
+/// what and where; a panic is a bug. An outcome of a simulation (a fall, a user
+/// event) is not an error: see [`crate::simulate::Outcome`].
+#[derive(Debug, Error)]
+pub enum ModelError {
+    /// A parameter file could not be read.
+    #[error("cannot read parameter file {path}: {source}")]
+    Io {
+        /// File path.
+        path: String,
+        /// Underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A parameter file is not valid TOML for [`crate::Params`] (typo, unknown key,
+    /// missing key, wrong type). The message names the key and the line.
+    #[error("parameter file {path}: {message}")]
+    Parse {
+        /// File path (or `<string>`).
+        path: String,
+        /// What the TOML parser said, with line and column.
+        message: String,
+    },
+    /// A parameter has a value that breaks a physical rule.
+    #[error("parameter `{field}` = {value}: {rule}")]
+    InvalidParam {
+        /// Dotted path of the field, e.g. `mass.mr`.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The rule it breaks.
+        rule: &'static str,
+    },
+    /// A state or input vector has the wrong length.
+    #[error("{what}: expected {expected} entries, got {got}")]
+    Dimension {
+        /// Which vector.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        got: usize,
+    },
+    /// A state entry (or, for a single evaluation, a derivative) is NaN or infinite.
+    #[error("model {model}: {state} is {value} at t = {time} s")]
+    NonFiniteState {
+        /// Model name.
+        model: &'static str,
+        /// What is not finite: `state phi`, `d(phi)/dt`, `pose X`, ...
+        state: String,
+        /// Its value (NaN or +-inf).
+        value: f64,
+        /// Simulation time (0 for a single right-hand-side evaluation).
+        time: f64,
+    },
+    /// An input entry is NaN or infinite.
+    #[error("model {model}: input `{input}` is {value} at t = {time} s")]
+    NonFiniteInput {
+        /// Model name.
+        model: &'static str,
+        /// Input name.
+        input: &'static str,
+        /// Its value.
+        value: f64,
+        /// Simulation time.
+        time: f64,
+    },
+    /// An unknown model name.
+    #[error("unknown model `{name}` (expected one of: s, s3, s2, s1)")]
+    UnknownModel {
+        /// What was asked for.
+        name: String,
+    },
+    /// An integrator setting is out of range.
+    #[error("integrator setting `{field}` = {value}: {rule}")]
+    InvalidSetting {
+        /// Setting name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The rule it breaks.
+        rule: &'static str,
+    },
+    /// A matrix that must be invertible is not.
+    #[error("{what} is singular")]
+    Singular {
+        /// Which matrix.
+        what: &'static str,
+    },
+    /// The adaptive integrator could not meet its tolerance.
+    #[error("model {model}: step size fell to {step} s at t = {time} s (stiff or diverging; largest error in state `{state}`)")]
+    StepSizeTooSmall {
+        /// Model name.
+        model: &'static str,
+        /// Time reached.
+        time: f64,
+        /// Step size when it gave up.
+        step: f64,
+        /// State with the largest scaled error.
+        state: String,
+    },
+}
+
+/// Result alias of this crate.
+pub type Result<T, E = ModelError> = std::result::Result<T, E>;

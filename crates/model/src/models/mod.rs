@@ -1,0 +1,204 @@
+//! The models behind one trait: S (full), S3 (first order in delta), S2 (first order
+//! in phi and delta), S1 (linear, 8 states, constant speed). Section 5 of the paper.
+
+mod s;
+mod s1;
+mod variants;
+
+pub use s::{S, SIGNAL_NAMES};
+pub use s1::{S1, S1Parts};
+pub use variants::{S2, S3};
+
+use crate::Scalar;
+use crate::error::{ModelError, Result};
+use nalgebra::SVector;
+
+/// A model: a right-hand side `dx/dt = f(x, u)` written once, generic over the scalar.
+///
+/// `NX` states, `NU` inputs. Names and units are part of the model. Models with a
+/// ground pose (S, S3, S2) say how it moves ([`Model::pose_rates`]); the simulation
+/// integrates it beside the state.
+pub trait Model<const NX: usize, const NU: usize>: Sync {
+    /// Short name: "S", "S3", "S2", "S1".
+    fn name(&self) -> &'static str;
+    /// State names, in order.
+    fn state_names(&self) -> &'static [&'static str; NX];
+    /// State units, in order.
+    fn state_units(&self) -> &'static [&'static str; NX];
+    /// Input names, in order.
+    fn input_names(&self) -> &'static [&'static str; NU];
+    /// Input units, in order.
+    fn input_units(&self) -> &'static [&'static str; NU];
+    /// The right-hand side, on `f64` or dual numbers.
+    fn rhs<T: Scalar>(&self, x: &SVector<T, NX>, u: &SVector<T, NU>) -> SVector<T, NX>;
+    /// Rates of the ground pose `[psi, X, Y]` of A at heading `psi`, if the model has one.
+    fn pose_rates(&self, _x: &SVector<f64, NX>, _psi: f64) -> Option<[f64; 3]> {
+        None
+    }
+    /// Names of the derived signals (slips, ...) that [`Model::signals`] returns.
+    fn signal_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// Derived signals at a state and input, in the order of [`Model::signal_names`].
+    fn signals(&self, _x: &SVector<f64, NX>, _u: &SVector<f64, NU>) -> Vec<f64> {
+        Vec::new()
+    }
+
+    /// One checked evaluation from slices: dimensions, finiteness of state, input and
+    /// result.
+    ///
+    /// # Errors
+    /// [`ModelError::Dimension`], [`ModelError::NonFiniteState`],
+    /// [`ModelError::NonFiniteInput`].
+    fn rhs_checked(&self, x: &[f64], u: &[f64]) -> Result<Vec<f64>> {
+        if x.len() != NX {
+            return Err(ModelError::Dimension { what: "state", expected: NX, got: x.len() });
+        }
+        if u.len() != NU {
+            return Err(ModelError::Dimension { what: "input", expected: NU, got: u.len() });
+        }
+        let xs = SVector::<f64, NX>::from_column_slice(x);
+        let us = SVector::<f64, NU>::from_column_slice(u);
+        check_finite(self.name(), self.state_names(), &xs, 0.0)?;
+        for (i, v) in us.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ModelError::NonFiniteInput {
+                    model: self.name(),
+                    input: self.input_names()[i],
+                    value: *v,
+                    time: 0.0,
+                });
+            }
+        }
+        let dx = self.rhs(&xs, &us);
+        for (i, v) in dx.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ModelError::NonFiniteState {
+                    model: self.name(),
+                    state: format!("d({})/dt", self.state_names()[i]),
+                    value: *v,
+                    time: 0.0,
+                });
+            }
+        }
+        Ok(dx.iter().copied().collect())
+    }
+}
+
+/// Error naming the first non-finite entry of a state.
+///
+/// # Errors
+/// [`ModelError::NonFiniteState`].
+pub fn check_finite<const N: usize>(
+    model: &'static str,
+    names: &[&'static str; N],
+    x: &SVector<f64, N>,
+    time: f64,
+) -> Result<()> {
+    for (i, v) in x.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(ModelError::NonFiniteState {
+                model,
+                state: format!("state {}", names[i]),
+                value: *v,
+                time,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Which model, as named on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// The full nonlinear model.
+    S,
+    /// First order in delta.
+    S3,
+    /// First order in phi and delta.
+    S2,
+    /// Linear, constant speed.
+    S1,
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "s" => Ok(Self::S),
+            "s3" => Ok(Self::S3),
+            "s2" => Ok(Self::S2),
+            "s1" => Ok(Self::S1),
+            _ => Err(ModelError::UnknownModel { name: s.to_string() }),
+        }
+    }
+}
+
+/// Any of the models, for dispatch by name.
+#[derive(Debug, Clone)]
+pub enum AnyModel {
+    /// S.
+    S(S),
+    /// S3.
+    S3(S3),
+    /// S2.
+    S2(S2),
+    /// S1 at a speed.
+    S1(S1),
+}
+
+impl AnyModel {
+    /// Build a model by kind. S1 needs its speed `x1` (m/s).
+    ///
+    /// # Errors
+    /// Invalid parameters; S1 without a finite positive speed.
+    pub fn new(kind: ModelKind, params: crate::Params, x1: Option<f64>) -> Result<Self> {
+        Ok(match kind {
+            ModelKind::S => Self::S(S::new(params)?),
+            ModelKind::S3 => Self::S3(S3::new(params)?),
+            ModelKind::S2 => Self::S2(S2::new(params)?),
+            ModelKind::S1 => {
+                let v = x1.ok_or(ModelError::InvalidSetting {
+                    field: "x1",
+                    value: f64::NAN,
+                    rule: "model S1 needs its constant speed x1 (m/s)",
+                })?;
+                Self::S1(S1::new(&params, v)?)
+            }
+        })
+    }
+
+    /// Model name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::S(m) => m.name(),
+            Self::S3(m) => m.name(),
+            Self::S2(m) => m.name(),
+            Self::S1(m) => m.name(),
+        }
+    }
+
+    /// State names.
+    pub fn state_names(&self) -> &'static [&'static str] {
+        match self {
+            Self::S(m) => m.state_names(),
+            Self::S3(m) => m.state_names(),
+            Self::S2(m) => m.state_names(),
+            Self::S1(m) => m.state_names(),
+        }
+    }
+
+    /// One checked evaluation of the right-hand side.
+    ///
+    /// # Errors
+    /// See [`Model::rhs_checked`].
+    pub fn rhs_checked(&self, x: &[f64], u: &[f64]) -> Result<Vec<f64>> {
+        match self {
+            Self::S(m) => m.rhs_checked(x, u),
+            Self::S3(m) => m.rhs_checked(x, u),
+            Self::S2(m) => m.rhs_checked(x, u),
+            Self::S1(m) => m.rhs_checked(x, u),
+        }
+    }
+}
