@@ -79,7 +79,9 @@ impl<T: Scalar> Geometry<T> {
         let y_rear = r_phi * v3(0.0, 1.0, 0.0);
         let y_front = r_front * v3(0.0, 1.0, 0.0);
         // tan(gamma) = -i_x / i_y, eq. (21): the heading is normal to the axle's ground projection.
-        let rho = (y_front.x * y_front.x + y_front.y * y_front.y).sqrt();
+        // The floor (1e-24 on a squared unit length: far below rounding) keeps gamma defined when the
+        // axle is vertical (|phi| = 90 deg with delta = 0) instead of 0/0.
+        let rho = (y_front.x * y_front.x + y_front.y * y_front.y + 1e-24).sqrt();
         let cgam = y_front.y / rho;
         let sgam = -y_front.x / rho;
         Self { sphi, cphi, r_phi, r_front, gr, b, gf, s, axis, y_rear, y_front, cgam, sgam }

@@ -85,6 +85,26 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
     }
 }
 
+/// Exact Jacobians `A = df/dx`, `B = df/du` of a model at `(x, u)` by forward-mode
+/// automatic differentiation through its generic right-hand side.
+pub fn jacobians<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    model: &M,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+) -> (nalgebra::SMatrix<f64, NX, NX>, nalgebra::SMatrix<f64, NX, NU>) {
+    use nalgebra::{Const, U1};
+    use num_dual::DualSVec64;
+    let xd = SVector::<DualSVec64<NX>, NX>::from_fn(|i, _| DualSVec64::from_re(x[i]).derivative(i));
+    let ud = u.map(DualSVec64::<NX>::from_re);
+    let fx = model.rhs(&xd, &ud);
+    let a = nalgebra::SMatrix::<f64, NX, NX>::from_fn(|i, j| fx[i].eps.clone().unwrap_generic(Const::<NX>, U1)[j]);
+    let xu = x.map(DualSVec64::<NU>::from_re);
+    let ud = SVector::<DualSVec64<NU>, NU>::from_fn(|i, _| DualSVec64::from_re(u[i]).derivative(i));
+    let fu = model.rhs(&xu, &ud);
+    let b = nalgebra::SMatrix::<f64, NX, NU>::from_fn(|i, j| fu[i].eps.clone().unwrap_generic(Const::<NU>, U1)[j]);
+    (a, b)
+}
+
 /// Error naming the first non-finite entry of a state.
 ///
 /// # Errors
