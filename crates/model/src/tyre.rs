@@ -120,35 +120,23 @@ impl Tyre {
                 // eq. (30) with the sign of the pure-slip force kept:
                 // X' = |sigma_x|/sigma X0(lambda). The 1/(1+lambda) of eq. (28) cancels in
                 // the ratios, so they are taken from (lambda, tan alpha_eq) directly and
-                // stay defined at wheel lock. At zero combined slip both weights are 1
-                // with zero derivative: the exact partial derivatives there (MODEL.md
-                // section 4), which automatic differentiation through hypot(0, 0) misses.
+                // stay defined at wheel lock. See [`SLIP_EPS`] for the regularization
+                // that makes them smooth at zero combined slip.
                 let tx = s.lambda;
                 let ty = s.alpha_eq.tan();
-                let s2 = tx * tx + ty * ty;
-                let (wx, wy) = if s2.re() == 0.0 {
-                    (T::one(), T::one())
-                } else {
-                    let sigma = s2.sqrt();
-                    (tx.abs() / sigma, ty.abs() / sigma)
-                };
+                let e2 = SLIP_EPS * SLIP_EPS;
+                let sigma = (tx * tx + ty * ty + e2).sqrt();
+                let wx = (tx * tx + e2).sqrt() / sigma;
+                let wy = (ty * ty + e2).sqrt() / sigma;
                 (self.x0(s.lambda) * wx, self.y0(s.alpha_eq) * wy)
             }
             CombinedSlip::Pacejka => {
+                // X' = sigma_x F0x(sigma)/sigma: F0(sigma)/sigma is smooth, -> B C D |Z| at 0.
                 let (sx, sy) = s.theoretical();
-                let s2 = sx * sx + sy * sy;
-                if s2.re() == 0.0 {
-                    // limit F0(sigma)/sigma -> B C D |Z|
-                    (
-                        sx * (self.bx * self.cx * self.dx * self.z_abs),
-                        sy * (self.by * self.cy * self.dy * self.z_abs),
-                    )
-                } else {
-                    let sigma = s2.sqrt();
-                    let fx = magic(sigma, self.bx, self.cx, self.dx, self.ex) * self.z_abs;
-                    let fy = magic(sigma, self.by, self.cy, self.dy, self.ey) * self.z_abs;
-                    (sx / sigma * fx, sy / sigma * fy)
-                }
+                let sigma = (sx * sx + sy * sy + SLIP_EPS * SLIP_EPS).sqrt();
+                let fx = magic(sigma, self.bx, self.cx, self.dx, self.ex) * self.z_abs;
+                let fy = magic(sigma, self.by, self.cy, self.dy, self.ey) * self.z_abs;
+                (sx * fx / sigma, sy * fy / sigma)
             }
         }
     }
@@ -161,6 +149,17 @@ impl Tyre {
         )
     }
 }
+
+/// Regularization of the combined-slip weights (eq. 30) at zero combined slip.
+///
+/// Read literally, `|sigma_x|/sigma` is 0/0 at zero slip and jumps from 1 to 0 across
+/// an arbitrarily thin region around each axis (at lambda = 1e-16 from rounding,
+/// alpha = 0, the lateral stiffness would be zero). The weights are taken as
+/// `sqrt(t_x^2 + eps^2) / sqrt(t_x^2 + t_y^2 + eps^2)` with `eps = 1e-6`: exactly 1 with
+/// zero derivative at zero slip (so the Jacobian at straight running is the pure-slip
+/// stiffnesses with no cross terms, MODEL.md section 4), and within 1e-6 relative of
+/// eq. (30) once the slips exceed 1e-3.
+pub const SLIP_EPS: f64 = 1e-6;
 
 /// The slips of one wheel.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,201 @@
+//! Bad input gets a typed error naming what and where, never a panic.
+
+use motodyn_model::models::AnyModel;
+use motodyn_model::params::{BONCI2017_TOML, Params};
+use motodyn_model::simulate::{ConstantInput, Settings, simulate};
+use motodyn_model::state::*;
+use motodyn_model::{Model, ModelError, ModelKind, S};
+use nalgebra::SVector;
+
+fn with_line(key: &str, value: &str) -> String {
+    // Replace `key = ...` inside the default file.
+    let mut out = String::new();
+    let mut done = false;
+    for line in BONCI2017_TOML.lines() {
+        if !done && line.trim_start().starts_with(&format!("{key} =")) {
+            out.push_str(&format!("{key} = {value}\n"));
+            done = true;
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    assert!(done, "key {key} not in the default file");
+    out
+}
+
+fn invalid(key: &str, value: &str) -> (&'static str, f64, &'static str) {
+    match Params::from_toml_str(&with_line(key, value), "test") {
+        Err(ModelError::InvalidParam { field, value, rule }) => (field, value, rule),
+        other => panic!("{key} = {value}: expected InvalidParam, got {other:?}"),
+    }
+}
+
+#[test]
+fn default_files_are_valid_and_round_trip() {
+    let p = Params::default();
+    let back = Params::from_toml_str(&p.to_toml_string(), "round trip").unwrap();
+    assert_eq!(p, back);
+    let q = Params::paper_load();
+    assert_eq!(q.loads.zr, q.loads.zf);
+    assert_ne!(p.loads.zr, q.loads.zr);
+}
+
+#[test]
+fn non_finite_numbers_are_rejected() {
+    for (key, v) in [("mr", "nan"), ("h", "inf"), ("c_alpha", "-inf"), ("zf", "nan")] {
+        let (field, _, rule) = invalid(key, v);
+        assert!(field.ends_with(key), "{field}");
+        assert!(rule.contains("finite"));
+    }
+}
+
+#[test]
+fn non_positive_masses_and_inertias_are_rejected() {
+    for key in ["mr", "mf", "irx", "iry", "irz", "ifx", "ify", "ifz", "iry_wheel", "ify_wheel"] {
+        let (field, value, rule) = invalid(key, "-1.0");
+        assert_eq!(field, format!("mass.{key}"));
+        assert_eq!(value, -1.0);
+        assert!(rule.contains("positive"));
+    }
+    let (field, ..) = invalid("mf", "0.0");
+    assert_eq!(field, "mass.mf");
+}
+
+#[test]
+fn non_positive_lengths_radii_and_stiffnesses_are_rejected() {
+    for key in ["b", "h", "l", "rr", "rf", "t"] {
+        let (field, ..) = invalid(key, "0.0");
+        assert_eq!(field, format!("geometry.{key}"));
+    }
+    // a must also stay consistent with l cos(eps) + t
+    let (field, _, rule) = invalid("a", "-0.9485");
+    assert_eq!(field, "geometry.a");
+    assert!(rule.contains("positive"));
+    let (field, _, rule) = invalid("a", "0.99");
+    assert_eq!(field, "geometry.a");
+    assert!(rule.contains("l cos(eps) + t"));
+    for key in ["c_alpha", "c_phi", "relax_y", "relax_x"] {
+        let (field, ..) = invalid(key, "-5.0");
+        assert_eq!(field, format!("rear_tyre.{key}"), "the first occurrence is the rear tyre");
+    }
+    for key in ["bx", "cx", "dx", "cy", "dy", "v_min"] {
+        let (field, ..) = invalid(key, "0.0");
+        assert_eq!(field, format!("magic_formula.{key}"));
+    }
+    let (field, ..) = invalid("damper", "-1.0");
+    assert_eq!(field, "steering.damper");
+    let (field, ..) = invalid("zr", "10.0");
+    assert_eq!(field, "loads.zr");
+}
+
+#[test]
+fn an_inertia_tensor_that_is_not_positive_definite_is_rejected() {
+    let (field, value, rule) = invalid("crxz", "30.0");
+    assert_eq!(field, "mass.crxz");
+    assert_eq!(value, 30.0);
+    assert!(rule.contains("positive definite"));
+}
+
+#[test]
+fn caster_outside_zero_to_half_pi_is_rejected() {
+    for v in ["0.0", "-0.2", "1.5708", "2.0"] {
+        let (field, _, rule) = invalid("eps", v);
+        assert_eq!(field, "geometry.eps");
+        assert!(rule.contains("(0, pi/2)"));
+    }
+}
+
+#[test]
+fn unknown_and_missing_keys_are_rejected_with_the_key_named() {
+    let typo = BONCI2017_TOML.replace("irx = 31.184", "irxx = 31.184");
+    match Params::from_toml_str(&typo, "typo.toml") {
+        Err(ModelError::Parse { path, message }) => {
+            assert_eq!(path, "typo.toml");
+            assert!(message.contains("irxx"), "{message}");
+        }
+        other => panic!("expected a parse error, got {other:?}"),
+    }
+    let extra = format!("{BONCI2017_TOML}\n[extra]\nx = 1\n");
+    assert!(matches!(Params::from_toml_str(&extra, "x"), Err(ModelError::Parse { .. })));
+    let missing = BONCI2017_TOML.replace("h = 0.6157", "");
+    match Params::from_toml_str(&missing, "m") {
+        Err(ModelError::Parse { message, .. }) => assert!(message.contains("h"), "{message}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(Params::load("/nonexistent/params.toml"), Err(ModelError::Io { .. })));
+}
+
+#[test]
+fn nan_state_gives_the_typed_error() {
+    let s = S::new(Params::default()).unwrap();
+    let mut x = [0.0; NX];
+    x[X1] = 20.0;
+    x[PSID] = f64::NAN;
+    match s.rhs_checked(&x, &[0.0, 0.0]) {
+        Err(ModelError::NonFiniteState { model, state, .. }) => {
+            assert_eq!(model, "S");
+            assert!(state.contains("psid"));
+        }
+        other => panic!("{other:?}"),
+    }
+    match s.rhs_checked(&x[..5], &[0.0, 0.0]) {
+        Err(ModelError::Dimension { what, expected, got }) => assert_eq!((what, expected, got), ("state", 13, 5)),
+        other => panic!("{other:?}"),
+    }
+    x[PSID] = 0.0;
+    assert!(matches!(s.rhs_checked(&x, &[f64::INFINITY, 0.0]), Err(ModelError::NonFiniteInput { input: "tau", .. })));
+    // In a simulation: the initial state is checked, and the run names the model.
+    let mut x0 = SVector::<f64, NX>::from_column_slice(&x);
+    x0[YF] = f64::NAN;
+    match simulate(&s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &Settings::default()) {
+        Err(ModelError::NonFiniteState { model, state, time, .. }) => {
+            assert_eq!((model, time), ("S", 0.0));
+            assert!(state.contains("Yf"));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_diverging_input_stops_the_run_with_an_error_naming_state_and_time() {
+    let s = S::new(Params::default()).unwrap();
+    let mut x0 = SVector::<f64, NX>::zeros();
+    x0[X1] = 20.0;
+    x0[THRD] = 20.0 / 0.3048;
+    x0[THFD] = 20.0 / 0.3048;
+    // An input that becomes NaN at t = 0.5 s.
+    let law = motodyn_model::simulate::FnInput(|t: f64, _x: &SVector<f64, NX>| {
+        SVector::<f64, NU>::new(if t > 0.5 { f64::NAN } else { 0.0 }, 0.0)
+    });
+    let settings = Settings { integrator: motodyn_model::simulate::Integrator::Rk4 { h: 1e-3 }, t_end: 1.0, ..Settings::default() };
+    match simulate(&s, &x0, [0.0; 3], &law, &settings) {
+        Err(ModelError::NonFiniteState { model, time, .. }) => {
+            assert_eq!(model, "S");
+            assert!((time - 0.501).abs() < 2e-3, "{time}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn unknown_model_names_are_rejected() {
+    match "s4".parse::<ModelKind>() {
+        Err(ModelError::UnknownModel { name }) => assert_eq!(name, "s4"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!("S3".parse::<ModelKind>().unwrap(), ModelKind::S3);
+    assert!(matches!(AnyModel::new(ModelKind::S1, Params::default(), None), Err(ModelError::InvalidSetting { field: "x1", .. })));
+    assert!(matches!(AnyModel::new(ModelKind::S1, Params::default(), Some(-3.0)), Err(ModelError::InvalidSetting { field: "x1", .. })));
+}
+
+#[test]
+fn bad_settings_are_rejected() {
+    let s = S::new(Params::default()).unwrap();
+    let x0 = SVector::<f64, NX>::zeros();
+    let st = Settings { t_end: -1.0, ..Settings::default() };
+    assert!(matches!(
+        simulate(&s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &st),
+        Err(ModelError::InvalidSetting { field: "t_end", .. })
+    ));
+}
