@@ -1,1 +1,265 @@
-fn main() {}
+//! The `motodyn` command line: parameters, right-hand sides and simulations of the
+//! Bonci et al. (2017) motorcycle models.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use motodyn_model::models::AnyModel;
+use motodyn_model::simulate::{ConstantInput, Integrator, Outcome, Settings, Trajectory, simulate};
+use motodyn_model::state::{self, NX, NX1, NU};
+use motodyn_model::{Model, ModelKind, Params};
+use nalgebra::SVector;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser)]
+#[command(name = "motodyn", version, about = "Motorcycle dynamics for active-safety controller design (Bonci et al. 2017 models S, S3, S2, S1)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parameter files: check one, or print the defaults.
+    Params {
+        #[command(subcommand)]
+        action: ParamsAction,
+    },
+    /// Print one right-hand side dx/dt = f(x, u) as JSON.
+    Rhs {
+        /// Model: s, s3, s2 or s1.
+        #[arg(long)]
+        model: String,
+        /// State as a JSON array (13 entries; 8 for s1), or `straight:V[:PHI]`.
+        #[arg(long)]
+        state: String,
+        /// Inputs as a JSON array: [tau, Trw] (N m); [tau] for s1.
+        #[arg(long)]
+        input: String,
+        /// Parameter file (TOML); the default set if absent.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Speed of S1 (m/s).
+        #[arg(long)]
+        x1: Option<f64>,
+    },
+    /// Simulate with constant inputs and write a CSV (states, pose, inputs, slips).
+    Simulate {
+        /// Model: s, s3, s2 or s1.
+        #[arg(long)]
+        model: String,
+        /// Initial state as a JSON array, or `straight:V[:PHI]` (straight running at V m/s,
+        /// wheels rolling, roll PHI rad).
+        #[arg(long)]
+        state: String,
+        /// Parameter file (TOML); the default set if absent.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Steering torque tau (N m).
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        tau: f64,
+        /// Rear wheel torque Trw (N m), < 0 brakes.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        trw: f64,
+        /// Speed of S1 (m/s).
+        #[arg(long)]
+        x1: Option<f64>,
+        /// End time (s).
+        #[arg(long)]
+        t_end: f64,
+        /// Output sample interval (s).
+        #[arg(long, default_value_t = 0.01)]
+        dt: f64,
+        /// Integrator.
+        #[arg(long, value_enum, default_value_t = IntegratorArg::Dopri5)]
+        integrator: IntegratorArg,
+        /// Relative and absolute tolerance of dopri5.
+        #[arg(long, default_value_t = 1e-8)]
+        tol: f64,
+        /// Step of rk4 (s).
+        #[arg(long, default_value_t = 1e-3)]
+        step: f64,
+        /// Fall angle (deg); the run stops there.
+        #[arg(long, default_value_t = 89.0)]
+        fall_deg: f64,
+        /// Output CSV file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum ParamsAction {
+    /// Load and validate a parameter file.
+    Check {
+        /// TOML file.
+        file: PathBuf,
+    },
+    /// Print a parameter set as TOML.
+    Show {
+        /// The paper's literal loads (Zr = Zf) instead of the default static rear load.
+        #[arg(long)]
+        paper_load: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum IntegratorArg {
+    Dopri5,
+    Rk4,
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn load_params(path: &Option<PathBuf>) -> Result<Params> {
+    Ok(match path {
+        Some(p) => Params::load(p)?,
+        None => Params::default(),
+    })
+}
+
+fn parse_vec(what: &str, text: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = serde_json::from_str(text).with_context(|| format!("--{what} must be a JSON array of numbers, got `{text}`"))?;
+    Ok(v)
+}
+
+/// `straight:V[:PHI]` or a JSON array.
+fn parse_state(text: &str, kind: ModelKind, p: &Params) -> Result<Vec<f64>> {
+    if let Some(rest) = text.strip_prefix("straight:") {
+        let parts: Vec<&str> = rest.split(':').collect();
+        let v: f64 = parts[0].parse().with_context(|| format!("speed in `{text}`"))?;
+        let phi: f64 = match parts.get(1) {
+            Some(s) => s.parse().with_context(|| format!("roll in `{text}`"))?,
+            None => 0.0,
+        };
+        if kind == ModelKind::S1 {
+            let mut x = vec![0.0; NX1];
+            x[0] = phi;
+            return Ok(x);
+        }
+        let mut x = vec![0.0; NX];
+        x[state::PHI] = phi;
+        x[state::X1] = v;
+        x[state::THRD] = v / p.geometry.rr;
+        x[state::THFD] = v / p.geometry.rf;
+        return Ok(x);
+    }
+    parse_vec("state", text)
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Params { action: ParamsAction::Check { file } } => {
+            let p = Params::load(&file)?;
+            println!("{}: ok ({} parameters, all rules hold)", file.display(), p.fields().len());
+            Ok(())
+        }
+        Command::Params { action: ParamsAction::Show { paper_load } } => {
+            let p = if paper_load { Params::paper_load() } else { Params::default() };
+            print!("{}", p.to_toml_string());
+            Ok(())
+        }
+        Command::Rhs { model, state, input, params, x1 } => {
+            let kind: ModelKind = model.parse()?;
+            let p = load_params(&params)?;
+            let x = parse_state(&state, kind, &p)?;
+            let u = parse_vec("input", &input)?;
+            let m = AnyModel::new(kind, p, x1)?;
+            let dx = m.rhs_checked(&x, &u)?;
+            let out = serde_json::json!({ "model": m.name(), "state_names": m.state_names(), "dxdt": dx });
+            println!("{}", serde_json::to_string(&out)?);
+            Ok(())
+        }
+        Command::Simulate { model, state, params, tau, trw, x1, t_end, dt, integrator, tol, step, fall_deg, out } => {
+            let kind: ModelKind = model.parse()?;
+            let p = load_params(&params)?;
+            let x = parse_state(&state, kind, &p)?;
+            let settings = Settings {
+                integrator: match integrator {
+                    IntegratorArg::Dopri5 => Integrator::Dopri5 { rtol: tol, atol: tol, h_max: 0.02 },
+                    IntegratorArg::Rk4 => Integrator::Rk4 { h: step },
+                },
+                t_end,
+                output_dt: dt,
+                fall_angle: Some(fall_deg.to_radians()),
+                ..Settings::default()
+            };
+            let m = AnyModel::new(kind, p, x1)?;
+            let u = [tau, trw];
+            let summary = match &m {
+                AnyModel::S(s) => sim13(s, &x, u, &settings, &out)?,
+                AnyModel::S3(s) => sim13(s, &x, u, &settings, &out)?,
+                AnyModel::S2(s) => sim13(s, &x, u, &settings, &out)?,
+                AnyModel::S1(s) => {
+                    if trw != 0.0 {
+                        bail!("model S1 has one input, tau; --trw is not accepted");
+                    }
+                    let x0 = fixed::<NX1>("state", &x)?;
+                    let tr = simulate(s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, 1>::new(tau)), &settings)?;
+                    write_csv(s, &tr, &out)?;
+                    describe(&tr)
+                }
+            };
+            println!("{summary}; wrote {}", out.display());
+            Ok(())
+        }
+    }
+}
+
+fn fixed<const N: usize>(what: &'static str, v: &[f64]) -> Result<SVector<f64, N>> {
+    if v.len() != N {
+        return Err(motodyn_model::ModelError::Dimension { what, expected: N, got: v.len() }.into());
+    }
+    Ok(SVector::<f64, N>::from_column_slice(v))
+}
+
+fn sim13<M: Model<NX, NU>>(m: &M, x: &[f64], u: [f64; 2], settings: &Settings, out: &Path) -> Result<String> {
+    let x0 = fixed::<NX>("state", x)?;
+    let tr = simulate(m, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::from(u)), settings)?;
+    write_csv(m, &tr, out)?;
+    Ok(describe(&tr))
+}
+
+fn describe<const A: usize, const B: usize>(tr: &Trajectory<A, B>) -> String {
+    let how = match &tr.outcome {
+        Outcome::Completed => format!("completed at t = {} s", tr.t.last().copied().unwrap_or(0.0)),
+        Outcome::Fell { t } => format!("fell (|phi| reached the fall angle) at t = {t:.6} s"),
+        Outcome::Stopped { event, t } => format!("stopped by event `{event}` at t = {t:.6} s"),
+    };
+    format!("{}: {how}, {} samples, {} steps ({} rejected)", tr.model, tr.t.len(), tr.stats.accepted, tr.stats.rejected)
+}
+
+fn write_csv<M: Model<A, B>, const A: usize, const B: usize>(m: &M, tr: &Trajectory<A, B>, out: &Path) -> Result<()> {
+    if let Some(dir) = out.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+    }
+    let mut w = csv::Writer::from_path(out).with_context(|| format!("writing {}", out.display()))?;
+    let mut header = vec!["t [s]".to_string()];
+    header.extend(m.state_names().iter().zip(m.state_units()).map(|(n, u)| format!("{n} [{u}]")));
+    let has_pose = !tr.pose.is_empty();
+    if has_pose {
+        header.extend(state::POSE_NAMES.iter().zip(state::POSE_UNITS).map(|(n, u)| format!("{n} [{u}]")));
+    }
+    header.extend(m.input_names().iter().zip(m.input_units()).map(|(n, u)| format!("{n} [{u}]")));
+    let sig_units = |n: &str| if n.starts_with("lambda") || n.starts_with("sigma") || n.starts_with("util") { "-" } else if n.starts_with("x_contact") { "m/s" } else { "rad" };
+    header.extend(m.signal_names().iter().map(|n| format!("{n} [{}]", sig_units(n))));
+    w.write_record(&header)?;
+    for k in 0..tr.t.len() {
+        let mut row: Vec<String> = vec![tr.t[k].to_string()];
+        row.extend(tr.x[k].iter().map(|v| v.to_string()));
+        if has_pose {
+            row.extend(tr.pose[k].iter().map(|v| v.to_string()));
+        }
+        row.extend(tr.u[k].iter().map(|v| v.to_string()));
+        row.extend(m.signals(&tr.x[k], &tr.u[k]).iter().map(|v| v.to_string()));
+        w.write_record(&row)?;
+    }
+    w.flush()?;
+    Ok(())
+}
