@@ -5,13 +5,17 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use motodyn_model::models::AnyModel;
 use motodyn_model::simulate::{ConstantInput, Integrator, Outcome, Settings, Trajectory, simulate};
-use motodyn_model::state::{self, NX, NX1, NU};
+use motodyn_model::state::{self, NU, NX, NX1};
 use motodyn_model::{Model, ModelKind, Params};
 use nalgebra::SVector;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
-#[command(name = "motodyn", version, about = "Motorcycle dynamics for active-safety controller design (Bonci et al. 2017 models S, S3, S2, S1)")]
+#[command(
+    name = "motodyn",
+    version,
+    about = "Motorcycle dynamics for active-safety controller design (Bonci et al. 2017 models S, S3, S2, S1)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -123,7 +127,8 @@ fn load_params(path: &Option<PathBuf>) -> Result<Params> {
 }
 
 fn parse_vec(what: &str, text: &str) -> Result<Vec<f64>> {
-    let v: Vec<f64> = serde_json::from_str(text).with_context(|| format!("--{what} must be a JSON array of numbers, got `{text}`"))?;
+    let v: Vec<f64> = serde_json::from_str(text)
+        .with_context(|| format!("--{what} must be a JSON array of numbers, got `{text}`"))?;
     Ok(v)
 }
 
@@ -131,7 +136,9 @@ fn parse_vec(what: &str, text: &str) -> Result<Vec<f64>> {
 fn parse_state(text: &str, kind: ModelKind, p: &Params) -> Result<Vec<f64>> {
     if let Some(rest) = text.strip_prefix("straight:") {
         let parts: Vec<&str> = rest.split(':').collect();
-        let v: f64 = parts[0].parse().with_context(|| format!("speed in `{text}`"))?;
+        let v: f64 = parts[0]
+            .parse()
+            .with_context(|| format!("speed in `{text}`"))?;
         let phi: f64 = match parts.get(1) {
             Some(s) => s.parse().with_context(|| format!("roll in `{text}`"))?,
             None => 0.0,
@@ -153,17 +160,35 @@ fn parse_state(text: &str, kind: ModelKind, p: &Params) -> Result<Vec<f64>> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Params { action: ParamsAction::Check { file } } => {
+        Command::Params {
+            action: ParamsAction::Check { file },
+        } => {
             let p = Params::load(&file)?;
-            println!("{}: ok ({} parameters, all rules hold)", file.display(), p.fields().len());
+            println!(
+                "{}: ok ({} parameters, all rules hold)",
+                file.display(),
+                p.fields().len()
+            );
             Ok(())
         }
-        Command::Params { action: ParamsAction::Show { paper_load } } => {
-            let p = if paper_load { Params::paper_load() } else { Params::default() };
+        Command::Params {
+            action: ParamsAction::Show { paper_load },
+        } => {
+            let p = if paper_load {
+                Params::paper_load()
+            } else {
+                Params::default()
+            };
             print!("{}", p.to_toml_string());
             Ok(())
         }
-        Command::Rhs { model, state, input, params, x1 } => {
+        Command::Rhs {
+            model,
+            state,
+            input,
+            params,
+            x1,
+        } => {
             let kind: ModelKind = model.parse()?;
             let p = load_params(&params)?;
             let x = parse_state(&state, kind, &p)?;
@@ -174,13 +199,31 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", serde_json::to_string(&out)?);
             Ok(())
         }
-        Command::Simulate { model, state, params, tau, trw, x1, t_end, dt, integrator, tol, step, fall_deg, out } => {
+        Command::Simulate {
+            model,
+            state,
+            params,
+            tau,
+            trw,
+            x1,
+            t_end,
+            dt,
+            integrator,
+            tol,
+            step,
+            fall_deg,
+            out,
+        } => {
             let kind: ModelKind = model.parse()?;
             let p = load_params(&params)?;
             let x = parse_state(&state, kind, &p)?;
             let settings = Settings {
                 integrator: match integrator {
-                    IntegratorArg::Dopri5 => Integrator::Dopri5 { rtol: tol, atol: tol, h_max: 0.02 },
+                    IntegratorArg::Dopri5 => Integrator::Dopri5 {
+                        rtol: tol,
+                        atol: tol,
+                        h_max: 0.02,
+                    },
                     IntegratorArg::Rk4 => Integrator::Rk4 { h: step },
                 },
                 t_end,
@@ -199,7 +242,13 @@ fn run(cli: Cli) -> Result<()> {
                         bail!("model S1 has one input, tau; --trw is not accepted");
                     }
                     let x0 = fixed::<NX1>("state", &x)?;
-                    let tr = simulate(s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, 1>::new(tau)), &settings)?;
+                    let tr = simulate(
+                        s,
+                        &x0,
+                        [0.0; 3],
+                        &ConstantInput(SVector::<f64, 1>::new(tau)),
+                        &settings,
+                    )?;
                     write_csv(s, &tr, &out)?;
                     describe(&tr)
                 }
@@ -212,14 +261,31 @@ fn run(cli: Cli) -> Result<()> {
 
 fn fixed<const N: usize>(what: &'static str, v: &[f64]) -> Result<SVector<f64, N>> {
     if v.len() != N {
-        return Err(motodyn_model::ModelError::Dimension { what, expected: N, got: v.len() }.into());
+        return Err(motodyn_model::ModelError::Dimension {
+            what,
+            expected: N,
+            got: v.len(),
+        }
+        .into());
     }
     Ok(SVector::<f64, N>::from_column_slice(v))
 }
 
-fn sim13<M: Model<NX, NU>>(m: &M, x: &[f64], u: [f64; 2], settings: &Settings, out: &Path) -> Result<String> {
+fn sim13<M: Model<NX, NU>>(
+    m: &M,
+    x: &[f64],
+    u: [f64; 2],
+    settings: &Settings,
+    out: &Path,
+) -> Result<String> {
     let x0 = fixed::<NX>("state", x)?;
-    let tr = simulate(m, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::from(u)), settings)?;
+    let tr = simulate(
+        m,
+        &x0,
+        [0.0; 3],
+        &ConstantInput(SVector::<f64, NU>::from(u)),
+        settings,
+    )?;
     write_csv(m, &tr, out)?;
     Ok(describe(&tr))
 }
@@ -230,25 +296,63 @@ fn describe<const A: usize, const B: usize>(tr: &Trajectory<A, B>) -> String {
         Outcome::Fell { t } => format!("fell (|phi| reached the fall angle) at t = {t:.6} s"),
         Outcome::Stopped { event, t } => format!("stopped by event `{event}` at t = {t:.6} s"),
     };
-    format!("{}: {how}, {} samples, {} steps ({} rejected)", tr.model, tr.t.len(), tr.stats.accepted, tr.stats.rejected)
+    format!(
+        "{}: {how}, {} samples, {} steps ({} rejected)",
+        tr.model,
+        tr.t.len(),
+        tr.stats.accepted,
+        tr.stats.rejected
+    )
 }
 
-fn write_csv<M: Model<A, B>, const A: usize, const B: usize>(m: &M, tr: &Trajectory<A, B>, out: &Path) -> Result<()> {
+fn write_csv<M: Model<A, B>, const A: usize, const B: usize>(
+    m: &M,
+    tr: &Trajectory<A, B>,
+    out: &Path,
+) -> Result<()> {
     if let Some(dir) = out.parent() {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
     }
-    let mut w = csv::Writer::from_path(out).with_context(|| format!("writing {}", out.display()))?;
+    let mut w =
+        csv::Writer::from_path(out).with_context(|| format!("writing {}", out.display()))?;
     let mut header = vec!["t [s]".to_string()];
-    header.extend(m.state_names().iter().zip(m.state_units()).map(|(n, u)| format!("{n} [{u}]")));
+    header.extend(
+        m.state_names()
+            .iter()
+            .zip(m.state_units())
+            .map(|(n, u)| format!("{n} [{u}]")),
+    );
     let has_pose = !tr.pose.is_empty();
     if has_pose {
-        header.extend(state::POSE_NAMES.iter().zip(state::POSE_UNITS).map(|(n, u)| format!("{n} [{u}]")));
+        header.extend(
+            state::POSE_NAMES
+                .iter()
+                .zip(state::POSE_UNITS)
+                .map(|(n, u)| format!("{n} [{u}]")),
+        );
     }
-    header.extend(m.input_names().iter().zip(m.input_units()).map(|(n, u)| format!("{n} [{u}]")));
-    let sig_units = |n: &str| if n.starts_with("lambda") || n.starts_with("sigma") || n.starts_with("util") { "-" } else if n.starts_with("x_contact") { "m/s" } else { "rad" };
-    header.extend(m.signal_names().iter().map(|n| format!("{n} [{}]", sig_units(n))));
+    header.extend(
+        m.input_names()
+            .iter()
+            .zip(m.input_units())
+            .map(|(n, u)| format!("{n} [{u}]")),
+    );
+    let sig_units = |n: &str| {
+        if n.starts_with("lambda") || n.starts_with("sigma") || n.starts_with("util") {
+            "-"
+        } else if n.starts_with("x_contact") {
+            "m/s"
+        } else {
+            "rad"
+        }
+    };
+    header.extend(
+        m.signal_names()
+            .iter()
+            .map(|n| format!("{n} [{}]", sig_units(n))),
+    );
     w.write_record(&header)?;
     for k in 0..tr.t.len() {
         let mut row: Vec<String> = vec![tr.t[k].to_string()];

@@ -3,13 +3,28 @@
 use std::process::Command;
 
 fn motodyn(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_motodyn")).args(args).output().expect("run motodyn");
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = Command::new(env!("CARGO_BIN_EXE_motodyn"))
+        .args(args)
+        .output()
+        .expect("run motodyn");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
 fn rhs_prints_the_models_derivative_as_json() {
-    let (ok, out, err) = motodyn(&["rhs", "--model", "s3", "--state", "straight:30:0.05", "--input", "[1.0, -20.0]"]);
+    let (ok, out, err) = motodyn(&[
+        "rhs",
+        "--model",
+        "s3",
+        "--state",
+        "straight:30:0.05",
+        "--input",
+        "[1.0, -20.0]",
+    ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["model"], "S3");
@@ -18,7 +33,17 @@ fn rhs_prints_the_models_derivative_as_json() {
     assert_eq!(dx.len(), 13);
     // Leaning right at upright speed: the roll accelerates to the right.
     assert!(dx[5].as_f64().unwrap() > 0.0);
-    let (ok, out, err) = motodyn(&["rhs", "--model", "s1", "--x1", "20", "--state", "[0,0.01,0,0,0,0,0,0]", "--input", "[0]"]);
+    let (ok, out, err) = motodyn(&[
+        "rhs",
+        "--model",
+        "s1",
+        "--x1",
+        "20",
+        "--state",
+        "[0,0.01,0,0,0,0,0,0]",
+        "--input",
+        "[0]",
+    ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["dxdt"].as_array().unwrap().len(), 8);
@@ -29,10 +54,20 @@ fn rhs_reports_bad_input_clearly() {
     let (ok, _, err) = motodyn(&["rhs", "--model", "s5", "--state", "[0]", "--input", "[0]"]);
     assert!(!ok);
     assert!(err.contains("unknown model `s5`"), "{err}");
-    let (ok, _, err) = motodyn(&["rhs", "--model", "s", "--state", "[0,0,20]", "--input", "[0,0]"]);
+    let (ok, _, err) = motodyn(&[
+        "rhs", "--model", "s", "--state", "[0,0,20]", "--input", "[0,0]",
+    ]);
     assert!(!ok);
     assert!(err.contains("expected 13"), "{err}");
-    let (ok, _, err) = motodyn(&["rhs", "--model", "s1", "--state", "[0,0,0,0,0,0,0,0]", "--input", "[0]"]);
+    let (ok, _, err) = motodyn(&[
+        "rhs",
+        "--model",
+        "s1",
+        "--state",
+        "[0,0,0,0,0,0,0,0]",
+        "--input",
+        "[0]",
+    ]);
     assert!(!ok);
     assert!(err.contains("x1"), "{err}");
 }
@@ -53,7 +88,10 @@ fn params_show_and_check() {
     std::fs::write(&bad, out.replace("eps = 0.4715", "eps = 2.0")).unwrap();
     let (ok, _, err) = motodyn(&["params", "check", bad.to_str().unwrap()]);
     assert!(!ok);
-    assert!(err.contains("geometry.eps") && err.contains("(0, pi/2)"), "{err}");
+    assert!(
+        err.contains("geometry.eps") && err.contains("(0, pi/2)"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -61,13 +99,34 @@ fn simulate_writes_a_csv_with_names_and_units() {
     let dir = std::env::temp_dir().join(format!("motodyn-sim-{}", std::process::id()));
     let csv = dir.join("run.csv");
     let (ok, out, err) = motodyn(&[
-        "simulate", "--model", "s", "--state", "straight:20:0.01", "--trw", "-30", "--t-end", "1", "--dt", "0.1", "--out", csv.to_str().unwrap(),
+        "simulate",
+        "--model",
+        "s",
+        "--state",
+        "straight:20:0.01",
+        "--trw",
+        "-30",
+        "--t-end",
+        "1",
+        "--dt",
+        "0.1",
+        "--out",
+        csv.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
     assert!(out.contains("completed"), "{out}");
     let mut r = csv::Reader::from_path(&csv).unwrap();
     let h = r.headers().unwrap().clone();
-    for name in ["t [s]", "phi [rad]", "Yf [N]", "psi [rad]", "X [m]", "Trw [N m]", "lambda_r [-]", "alpha_eq_f [rad]"] {
+    for name in [
+        "t [s]",
+        "phi [rad]",
+        "Yf [N]",
+        "psi [rad]",
+        "X [m]",
+        "Trw [N m]",
+        "lambda_r [-]",
+        "alpha_eq_f [rad]",
+    ] {
         assert!(h.iter().any(|c| c == name), "missing column {name}");
     }
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
@@ -76,5 +135,8 @@ fn simulate_writes_a_csv_with_names_and_units() {
     let last = &rows[10];
     assert_eq!(last[col("t [s]")].parse::<f64>().unwrap(), 1.0);
     assert!(last[col("X [m]")].parse::<f64>().unwrap() > 15.0);
-    assert!(last[col("lambda_r [-]")].parse::<f64>().unwrap() < 0.0, "braking gives negative rear slip");
+    assert!(
+        last[col("lambda_r [-]")].parse::<f64>().unwrap() < 0.0,
+        "braking gives negative rear slip"
+    );
 }

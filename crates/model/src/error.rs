@@ -94,7 +94,9 @@ pub enum ModelError {
         what: &'static str,
     },
     /// The adaptive integrator could not meet its tolerance.
-    #[error("model {model}: step size fell to {step} s at t = {time} s (stiff or diverging; largest error in state `{state}`)")]
+    #[error(
+        "model {model}: step size fell to {step} s at t = {time} s (stiff or diverging; largest error in state `{state}`)"
+    )]
     StepSizeTooSmall {
         /// Model name.
         model: &'static str,

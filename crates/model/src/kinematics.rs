@@ -10,10 +10,11 @@
 
 use crate::Scalar;
 use crate::params::Params;
-use nalgebra::{Matrix3, SMatrix, Vector3};
+use crate::small::{combine5, cross, mm3, mv3};
+use nalgebra::{Matrix3, Vector3};
 
-/// 3 x 5 partial-velocity matrix over `[x1, y1, psid, phid, deltad]`.
-pub type Jac35<T> = SMatrix<T, 3, 5>;
+/// Partial velocities over `[x1, y1, psid, phid, deltad]`: one 3-vector per column.
+pub type Jac35<T> = [Vector3<T>; 5];
 
 /// Positions and directions at one (phi, delta), in Sigma1.
 #[derive(Debug, Clone, Copy)]
@@ -66,33 +67,47 @@ impl<T: Scalar> Geometry<T> {
         let r_phi = Matrix3::new(one, zero, zero, zero, cphi, -sphi, zero, sphi, cphi);
         let r_eps: Matrix3<T> = Matrix3::new(ce, 0.0, se, 0.0, 1.0, 0.0, -se, 0.0, ce).map(c);
         let r_del = Matrix3::new(cdel, -sdel, zero, sdel, cdel, zero, zero, zero, one);
-        let r_pe = r_phi * r_eps;
-        let r_front = r_pe * r_del;
-        let gr = r_phi * v3(0.0, 0.0, -g.h);
-        let b = r_pe * v3(g.a, 0.0, 0.0);
+        let r_pe = mm3(&r_phi, &r_eps);
+        let r_front = mm3(&r_pe, &r_del);
+        let gr = mv3(&r_phi, &v3(0.0, 0.0, -g.h));
+        let b = mv3(&r_pe, &v3(g.a, 0.0, 0.0));
         // Gf = B + R_eps [R_delta (e,0,0) - (0,0,f)] in Sigma2.
-        let gf = b + r_front * v3(g.e, 0.0, 0.0) + r_pe * v3(0.0, 0.0, -g.f);
+        let gf = b + mv3(&r_front, &v3(g.e, 0.0, 0.0)) + mv3(&r_pe, &v3(0.0, 0.0, -g.f));
         // S = R_phi [p0 + R_eps R_delta (-t,0,0)], p0 = (l + t cos eps, 0, -t sin eps).
         let p0 = v3(g.l + g.t * ce, 0.0, -g.t * se);
-        let s = r_phi * p0 + r_front * v3(-g.t, 0.0, 0.0);
-        let axis = r_pe * v3(0.0, 0.0, 1.0);
-        let y_rear = r_phi * v3(0.0, 1.0, 0.0);
-        let y_front = r_front * v3(0.0, 1.0, 0.0);
+        let s = mv3(&r_phi, &p0) + mv3(&r_front, &v3(-g.t, 0.0, 0.0));
+        let axis = r_pe.column(2).into_owned();
+        let y_rear = r_phi.column(1).into_owned();
+        let y_front = r_front.column(1).into_owned();
         // tan(gamma) = -i_x / i_y, eq. (21): the heading is normal to the axle's ground projection.
         // The floor (1e-24 on a squared unit length: far below rounding) keeps gamma defined when the
         // axle is vertical (|phi| = 90 deg with delta = 0) instead of 0/0.
         let rho = (y_front.x * y_front.x + y_front.y * y_front.y + 1e-24).sqrt();
         let cgam = y_front.y / rho;
         let sgam = -y_front.x / rho;
-        Self { sphi, cphi, r_phi, r_front, gr, b, gf, s, axis, y_rear, y_front, cgam, sgam }
+        Self {
+            sphi,
+            cphi,
+            r_phi,
+            r_front,
+            gr,
+            b,
+            gf,
+            s,
+            axis,
+            y_rear,
+            y_front,
+            cgam,
+            sgam,
+        }
     }
 
     /// Partial velocities of the rear frame: (velocity of Gr, angular velocity).
     pub fn rear_jacobians(&self) -> (Jac35<T>, Jac35<T>) {
         let (ex, ey, ez) = (v3::<T>(1.0, 0.0, 0.0), v3(0.0, 1.0, 0.0), v3(0.0, 0.0, 1.0));
         let zero = Vector3::zeros();
-        let jv = Jac35::from_columns(&[ex, ey, ez.cross(&self.gr), ex.cross(&self.gr), zero]);
-        let jw = Jac35::from_columns(&[zero, zero, ez, ex, zero]);
+        let jv = [ex, ey, cross(&ez, &self.gr), cross(&ex, &self.gr), zero];
+        let jw = [zero, zero, ez, ex, zero];
         (jv, jw)
     }
 
@@ -101,14 +116,14 @@ impl<T: Scalar> Geometry<T> {
     pub fn front_jacobians(&self, r: &Vector3<T>) -> (Jac35<T>, Jac35<T>) {
         let (ex, ey, ez) = (v3::<T>(1.0, 0.0, 0.0), v3(0.0, 1.0, 0.0), v3(0.0, 0.0, 1.0));
         let zero = Vector3::zeros();
-        let jv = Jac35::from_columns(&[
+        let jv = [
             ex,
             ey,
-            ez.cross(r),
-            ex.cross(r),
-            self.axis.cross(&(r - self.b)),
-        ]);
-        let jw = Jac35::from_columns(&[zero, zero, ez, ex, self.axis]);
+            cross(&ez, r),
+            cross(&ex, r),
+            cross(&self.axis, &(r - self.b)),
+        ];
+        let jw = [zero, zero, ez, ex, self.axis];
         (jv, jw)
     }
 
@@ -134,8 +149,7 @@ pub fn contact_speeds<T: Scalar>(p: &Params, geo: &Geometry<T>, w5: &[T; 5]) -> 
     let x_r = u;
     let y_r = v - r * p.geometry.b;
     let (jv, _) = geo.front_jacobians(&geo.s);
-    let ws = nalgebra::SVector::<T, 5>::from_column_slice(w5);
-    let vs = jv * ws;
+    let vs = combine5(&jv, w5);
     let x_f = vs.x * geo.cgam + vs.y * geo.sgam;
     let y_f = vs.y * geo.cgam - vs.x * geo.sgam;
     [x_r, y_r, x_f, y_f]

@@ -30,6 +30,7 @@ pub mod mechanics;
 pub mod models;
 pub mod params;
 pub mod simulate;
+mod small;
 pub mod state;
 pub mod tyre;
 
@@ -44,6 +45,10 @@ pub trait Scalar:
 }
 
 impl<T> Scalar for T where
-    T: num_dual::DualNum<Primitive = f64> + Copy + nalgebra::Scalar + num_traits::Zero + num_traits::One
+    T: num_dual::DualNum<Primitive = f64>
+        + Copy
+        + nalgebra::Scalar
+        + num_traits::Zero
+        + num_traits::One
 {
 }

@@ -21,8 +21,9 @@
 use crate::Scalar;
 use crate::kinematics::Geometry;
 use crate::params::Params;
+use crate::small::{combine5, dot, mtv3, mv3};
 use crate::state::w;
-use nalgebra::{Const, Matrix3, SMatrix, SVector, U1};
+use nalgebra::{Const, SMatrix, SVector, U1, Vector3};
 use num_dual::DualSVec;
 
 /// 7 x 7 matrix of the quasi-velocity equations.
@@ -43,7 +44,10 @@ pub struct ForceSwitches {
 
 impl Default for ForceSwitches {
     fn default() -> Self {
-        Self { tyres: true, front_load: true }
+        Self {
+            tyres: true,
+            front_load: true,
+        }
     }
 }
 
@@ -55,28 +59,26 @@ fn c<T: Scalar>(x: f64) -> T {
 pub fn mass_matrix<T: Scalar>(p: &Params, geo: &Geometry<T>) -> Mat7<T> {
     let m = &p.mass;
     let mut mm = Mat7::<T>::zeros();
-    // Rear frame: translation of Gr, rotation with the tensor of eq. (9) (Irz as the
-    // last entry; the paper prints Ifz), rotated from Sigma2 to Sigma1.
     let (jv_r, jw_r) = geo.rear_jacobians();
-    let i_r2: Matrix3<T> =
-        Matrix3::new(m.irx, 0.0, -m.crxz, 0.0, m.iry, 0.0, -m.crxz, 0.0, m.irz).map(c);
-    let i_r1 = geo.r_phi * i_r2 * geo.r_phi.transpose();
-    // Front frame: diagonal tensor in Sigma4.
     let (jv_f, jw_f) = geo.front_jacobians(&geo.gf);
-    let i_f4: Matrix3<T> = Matrix3::from_diagonal(&nalgebra::Vector3::new(m.ifx, m.ify, m.ifz).map(c));
-    let i_f1 = geo.r_front * i_f4 * geo.r_front.transpose();
-    let body = jv_r.transpose() * jv_r * c::<T>(m.mr)
-        + jw_r.transpose() * i_r1 * jw_r
-        + jv_f.transpose() * jv_f * c::<T>(m.mf)
-        + jw_f.transpose() * i_f1 * jw_f;
-    mm.fixed_view_mut::<5, 5>(0, 0).copy_from(&body);
+    // Angular momenta of unit partial angular velocities: I1 col = R I R' col.
+    let hr: [Vector3<T>; 5] = std::array::from_fn(|k| rear_inertia_times(m, geo, &jw_r[k]));
+    let hf: [Vector3<T>; 5] = std::array::from_fn(|k| front_inertia_times(m, geo, &jw_f[k]));
+    for i in 0..5 {
+        for j in i..5 {
+            let e = dot(&jv_r[i], &jv_r[j]) * m.mr
+                + dot(&jw_r[i], &hr[j])
+                + dot(&jv_f[i], &jv_f[j]) * m.mf
+                + dot(&jw_f[i], &hf[j]);
+            mm[(i, j)] = e;
+            mm[(j, i)] = e;
+        }
+    }
     // Wheel spin, positive forward (about -y): extra energy
     // i (1/2 thd^2 - omega_y thd), omega_y the frame's rate about the axle.
-    let c_r = geo.y_rear.transpose() * jw_r;
-    let c_f = geo.y_front.transpose() * jw_f;
     for k in 0..5 {
-        let er = -(c_r[k] * m.iry_wheel);
-        let ef = -(c_f[k] * m.ify_wheel);
+        let er = -(dot(&geo.y_rear, &jw_r[k]) * m.iry_wheel);
+        let ef = -(dot(&geo.y_front, &jw_f[k]) * m.ify_wheel);
         mm[(w::THR, k)] = er;
         mm[(k, w::THR)] = er;
         mm[(w::THF, k)] = ef;
@@ -85,6 +87,60 @@ pub fn mass_matrix<T: Scalar>(p: &Params, geo: &Geometry<T>) -> Mat7<T> {
     mm[(w::THR, w::THR)] = c(m.iry_wheel);
     mm[(w::THF, w::THF)] = c(m.ify_wheel);
     mm
+}
+
+/// Rear frame: the tensor of eq. (9) in Sigma2 (Irz as the last entry; the paper
+/// prints Ifz) applied to an angular velocity given in Sigma1, result in Sigma1.
+fn rear_inertia_times<T: Scalar>(
+    m: &crate::params::Mass,
+    geo: &Geometry<T>,
+    om: &Vector3<T>,
+) -> Vector3<T> {
+    let o = mtv3(&geo.r_phi, om);
+    let h = Vector3::new(
+        o.x * m.irx - o.z * m.crxz,
+        o.y * m.iry,
+        o.z * m.irz - o.x * m.crxz,
+    );
+    mv3(&geo.r_phi, &h)
+}
+
+/// Front frame: diagonal tensor in Sigma4, in and out in Sigma1.
+fn front_inertia_times<T: Scalar>(
+    m: &crate::params::Mass,
+    geo: &Geometry<T>,
+    om: &Vector3<T>,
+) -> Vector3<T> {
+    let o = mtv3(&geo.r_front, om);
+    mv3(
+        &geo.r_front,
+        &Vector3::new(o.x * m.ifx, o.y * m.ify, o.z * m.ifz),
+    )
+}
+
+/// Generalized momentum `p = dT/dw = M w`, computed from the bodies' velocities
+/// (cheaper than forming `M`; used on dual numbers for `d/dt(M) w` and `dT/dq`).
+pub fn momentum<T: Scalar>(p: &Params, geo: &Geometry<T>, wv: &Vec7<T>) -> Vec7<T> {
+    let m = &p.mass;
+    let w5 = [wv[0], wv[1], wv[2], wv[3], wv[4]];
+    let (jv_r, jw_r) = geo.rear_jacobians();
+    let (jv_f, jw_f) = geo.front_jacobians(&geo.gf);
+    let v_r = combine5(&jv_r, &w5) * c::<T>(m.mr);
+    let v_f = combine5(&jv_f, &w5) * c::<T>(m.mf);
+    let om_r = combine5(&jw_r, &w5);
+    let om_f = combine5(&jw_f, &w5);
+    let (thr, thf) = (wv[w::THR], wv[w::THF]);
+    // Wheel spin adds -i thd about the axle to each frame's angular momentum.
+    let h_r = rear_inertia_times(m, geo, &om_r) - geo.y_rear * (thr * m.iry_wheel);
+    let h_f = front_inertia_times(m, geo, &om_f) - geo.y_front * (thf * m.ify_wheel);
+    let mut out = Vec7::<T>::zeros();
+    for k in 0..5 {
+        out[k] =
+            dot(&jv_r[k], &v_r) + dot(&jw_r[k], &h_r) + dot(&jv_f[k], &v_f) + dot(&jw_f[k], &h_f);
+    }
+    out[w::THR] = (thr - dot(&geo.y_rear, &om_r)) * m.iry_wheel;
+    out[w::THF] = (thf - dot(&geo.y_front, &om_f)) * m.ify_wheel;
+    out
 }
 
 /// Potential energy, eq. (16) with the typo fixed: height = -z of each mass centre.
@@ -134,36 +190,58 @@ pub fn generalized_forces<T: Scalar>(
 ///
 /// `dM/dphi` and `dM/ddelta` come from evaluating [`mass_matrix`] and [`potential`] on
 /// dual numbers in (phi, delta).
-pub fn equations<T: Scalar>(p: &Params, phi: T, delta: T, wv: &Vec7<T>, q: &Vec7<T>) -> (Mat7<T>, Vec7<T>) {
+pub fn equations<T: Scalar>(
+    p: &Params,
+    phi: T,
+    delta: T,
+    wv: &Vec7<T>,
+    q: &Vec7<T>,
+) -> (Mat7<T>, Vec7<T>) {
+    let geo = Geometry::new(p, phi, delta);
+    equations_at(p, &geo, phi, delta, wv, q)
+}
+
+/// [`equations`] with the geometry at (phi, delta) already evaluated.
+pub fn equations_at<T: Scalar>(
+    p: &Params,
+    geo: &Geometry<T>,
+    phi: T,
+    delta: T,
+    wv: &Vec7<T>,
+    q: &Vec7<T>,
+) -> (Mat7<T>, Vec7<T>) {
     type D<T> = DualSVec<T, 2>;
-    let phi_d = D::<T>::from_re(phi).derivative(0);
-    let delta_d = D::<T>::from_re(delta).derivative(1);
-    let geo = Geometry::new(p, phi_d, delta_d);
-    let md = mass_matrix(p, &geo);
-    let vd = potential(p, &geo);
+    let m = mass_matrix(p, geo);
+    // The momentum p(phi, delta; w) = M w on dual numbers in (phi, delta) gives
+    // dp/dphi and dp/ddelta, hence d/dt(M) w = dp/dphi phid + dp/ddelta deltad and
+    // dT/dq = 1/2 w' dp/dq; the potential on the same numbers gives dV/dq.
+    let geo_d = Geometry::new(
+        p,
+        D::<T>::from_re(phi).derivative(0),
+        D::<T>::from_re(delta).derivative(1),
+    );
+    let pd = momentum(p, &geo_d, &wv.map(D::<T>::from_re));
+    let vd = potential(p, &geo_d);
     let split = |x: &D<T>| -> (T, T, T) {
         let e = x.eps.clone().unwrap_generic(Const::<2>, U1);
         (x.re, e[0], e[1])
     };
-    let mut m = Mat7::<T>::zeros();
-    let mut m_phi = Mat7::<T>::zeros();
-    let mut m_del = Mat7::<T>::zeros();
-    for j in 0..7 {
-        for i in 0..7 {
-            let (a, b, cc) = split(&md[(i, j)]);
-            m[(i, j)] = a;
-            m_phi[(i, j)] = b;
-            m_del[(i, j)] = cc;
-        }
+    let mut mom = Vec7::<T>::zeros();
+    let mut p_phi = Vec7::<T>::zeros();
+    let mut p_del = Vec7::<T>::zeros();
+    for i in 0..7 {
+        let (a, b, cc) = split(&pd[i]);
+        mom[i] = a;
+        p_phi[i] = b;
+        p_del[i] = cc;
     }
     let (_, dv_phi, dv_del) = split(&vd);
     let (u, v, r) = (wv[w::U], wv[w::V], wv[w::R]);
     let (phid, deltad) = (wv[w::PHID], wv[w::DELTAD]);
-    let mom = m * wv; // dT/dw
-    let mdot_w = (m_phi * phid + m_del * deltad) * wv; // d/dt(M) w
+    let mdot_w = p_phi * phid + p_del * deltad; // d/dt(M) w
     let half = c::<T>(0.5);
-    let dt_phi = (wv.transpose() * m_phi * wv)[0] * half;
-    let dt_del = (wv.transpose() * m_del * wv)[0] * half;
+    let dt_phi = wv.dot(&p_phi) * half;
+    let dt_del = wv.dot(&p_del) * half;
     let mut f = q - mdot_w;
     f[w::U] += r * mom[w::V];
     f[w::V] -= r * mom[w::U];
@@ -175,7 +253,10 @@ pub fn equations<T: Scalar>(p: &Params, phi: T, delta: T, wv: &Vec7<T>, q: &Vec7
 
 /// Solve `M x = f` for a symmetric positive definite `M` by an LDL' factorization,
 /// generic over the scalar (so it runs on dual numbers).
-pub fn solve_spd<T: Scalar, const N: usize>(m: &SMatrix<T, N, N>, f: &SVector<T, N>) -> SVector<T, N> {
+pub fn solve_spd<T: Scalar, const N: usize>(
+    m: &SMatrix<T, N, N>,
+    f: &SVector<T, N>,
+) -> SVector<T, N> {
     let mut l = SMatrix::<T, N, N>::zeros();
     let mut d = SVector::<T, N>::zeros();
     for j in 0..N {

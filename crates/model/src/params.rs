@@ -174,8 +174,11 @@ impl Default for Params {
 impl Params {
     /// The paper's literal variant, Zr = Zf = -1005.3 N.
     pub fn paper_load() -> Self {
-        Self::from_toml_str(BONCI2017_PAPER_LOAD_TOML, "params/bonci2017-paper-load.toml")
-            .expect("the shipped paper-load parameter file is valid (tested)")
+        Self::from_toml_str(
+            BONCI2017_PAPER_LOAD_TOML,
+            "params/bonci2017-paper-load.toml",
+        )
+        .expect("the shipped paper-load parameter file is valid (tested)")
     }
 
     /// Parse and validate TOML text. `origin` names the source in errors.
@@ -262,7 +265,11 @@ impl Params {
             }
         }
         if !(gm.eps > 0.0 && gm.eps < std::f64::consts::FRAC_PI_2) {
-            return Err(bad("geometry.eps", gm.eps, "caster angle must lie in (0, pi/2) rad"));
+            return Err(bad(
+                "geometry.eps",
+                gm.eps,
+                "caster angle must lie in (0, pi/2) rad",
+            ));
         }
         let a_expected = gm.l * gm.eps.cos() + gm.t;
         if (gm.a - a_expected).abs() > 1e-3 {
@@ -277,21 +284,49 @@ impl Params {
         }
         for (field, value) in [("loads.zr", self.loads.zr), ("loads.zf", self.loads.zf)] {
             if value >= 0.0 {
-                return Err(bad(field, value, "vertical loads are negative (z down, upward on the bike)"));
+                return Err(bad(
+                    field,
+                    value,
+                    "vertical loads are negative (z down, upward on the bike)",
+                ));
             }
         }
         if self.steering.damper < 0.0 {
-            return Err(bad("steering.damper", self.steering.damper, "damper must be >= 0"));
+            return Err(bad(
+                "steering.damper",
+                self.steering.damper,
+                "damper must be >= 0",
+            ));
         }
-        for (prefix, ty) in [("rear_tyre", &self.rear_tyre), ("front_tyre", &self.front_tyre)] {
+        for (prefix, ty) in [
+            ("rear_tyre", &self.rear_tyre),
+            ("front_tyre", &self.front_tyre),
+        ] {
             let names: [&'static str; 4] = if prefix == "rear_tyre" {
-                ["rear_tyre.c_alpha", "rear_tyre.c_phi", "rear_tyre.relax_y", "rear_tyre.relax_x"]
+                [
+                    "rear_tyre.c_alpha",
+                    "rear_tyre.c_phi",
+                    "rear_tyre.relax_y",
+                    "rear_tyre.relax_x",
+                ]
             } else {
-                ["front_tyre.c_alpha", "front_tyre.c_phi", "front_tyre.relax_y", "front_tyre.relax_x"]
+                [
+                    "front_tyre.c_alpha",
+                    "front_tyre.c_phi",
+                    "front_tyre.relax_y",
+                    "front_tyre.relax_x",
+                ]
             };
-            for (field, value) in names.into_iter().zip([ty.c_alpha, ty.c_phi, ty.relax_y, ty.relax_x]) {
+            for (field, value) in names
+                .into_iter()
+                .zip([ty.c_alpha, ty.c_phi, ty.relax_y, ty.relax_x])
+            {
                 if value <= 0.0 {
-                    return Err(bad(field, value, "tyre stiffnesses and relaxation lengths must be positive"));
+                    return Err(bad(
+                        field,
+                        value,
+                        "tyre stiffnesses and relaxation lengths must be positive",
+                    ));
                 }
             }
         }
@@ -310,7 +345,11 @@ impl Params {
         }
         for (field, value) in [("magic_formula.ex", mf.ex), ("magic_formula.ey", mf.ey)] {
             if value > 1.0 {
-                return Err(bad(field, value, "curvature factor E must be <= 1 (Pacejka)"));
+                return Err(bad(
+                    field,
+                    value,
+                    "curvature factor E must be <= 1 (Pacejka)",
+                ));
             }
         }
         Ok(())

@@ -33,7 +33,11 @@ pub enum Integrator {
 
 impl Default for Integrator {
     fn default() -> Self {
-        Self::Dopri5 { rtol: 1e-8, atol: 1e-8, h_max: 0.02 }
+        Self::Dopri5 {
+            rtol: 1e-8,
+            atol: 1e-8,
+            h_max: 0.02,
+        }
     }
 }
 
@@ -101,7 +105,11 @@ impl Settings {
             return bad("t_end", self.t_end, "must be finite and positive (s)");
         }
         if !(self.output_dt.is_finite() && self.output_dt > 0.0) {
-            return bad("output_dt", self.output_dt, "must be finite and positive (s)");
+            return bad(
+                "output_dt",
+                self.output_dt,
+                "must be finite and positive (s)",
+            );
         }
         match self.integrator {
             Integrator::Dopri5 { rtol, atol, h_max } => {
@@ -283,7 +291,13 @@ enum Dense {
     /// DOPRI5's 4th-order continuous extension.
     Dp { r: [Vec<f64>; 5] },
     /// Cubic Hermite from the end values and slopes (RK4).
-    Hermite { y0: Vec<f64>, y1: Vec<f64>, f0: Vec<f64>, f1: Vec<f64>, h: f64 },
+    Hermite {
+        y0: Vec<f64>,
+        y1: Vec<f64>,
+        f0: Vec<f64>,
+        f1: Vec<f64>,
+        h: f64,
+    },
 }
 
 impl Dense {
@@ -318,7 +332,9 @@ struct System<'a, M, L, const NX: usize, const NU: usize> {
     evals: usize,
 }
 
-impl<M: Model<NX, NU>, L: InputLaw<NX, NU>, const NX: usize, const NU: usize> System<'_, M, L, NX, NU> {
+impl<M: Model<NX, NU>, L: InputLaw<NX, NU>, const NX: usize, const NU: usize>
+    System<'_, M, L, NX, NU>
+{
     fn split<'y>(&self, y: &'y [f64]) -> (SVector<f64, NX>, f64, &'y [f64]) {
         let x = SVector::<f64, NX>::from_column_slice(&y[..NX]);
         let np = if self.has_pose { 3 } else { 0 };
@@ -393,13 +409,25 @@ where
     let internal_names = law.internal_names();
     let z0 = law.internal_initial();
     if z0.len() != internal_names.len() {
-        return Err(ModelError::Dimension { what: "input law internal states", expected: internal_names.len(), got: z0.len() });
+        return Err(ModelError::Dimension {
+            what: "input law internal states",
+            expected: internal_names.len(),
+            got: z0.len(),
+        });
     }
-    let mut names: Vec<String> = model.state_names().iter().map(|s| format!("state {s}")).collect();
+    let mut names: Vec<String> = model
+        .state_names()
+        .iter()
+        .map(|s| format!("state {s}"))
+        .collect();
     if has_pose {
         names.extend(crate::state::POSE_NAMES.iter().map(|s| format!("pose {s}")));
     }
-    names.extend(internal_names.iter().map(|s| format!("input-law state {s}")));
+    names.extend(
+        internal_names
+            .iter()
+            .map(|s| format!("input-law state {s}")),
+    );
 
     let mut y: Vec<f64> = x0.iter().copied().collect();
     if has_pose {
@@ -413,12 +441,22 @@ where
     if let Some(a) = settings.fall_angle {
         let phi = model.state_names().iter().position(|s| *s == "phi");
         if let Some(i) = phi {
-            events.push(Threshold { name: "fall".into(), signal: EventSignal::AbsState(i), level: a, terminal: true });
+            events.push(Threshold {
+                name: "fall".into(),
+                signal: EventSignal::AbsState(i),
+                level: a,
+                terminal: true,
+            });
         }
     }
     events.extend(settings.thresholds.iter().cloned());
 
-    let mut sys = System { model, law, has_pose, evals: 0 };
+    let mut sys = System {
+        model,
+        law,
+        has_pose,
+        evals: 0,
+    };
     let mut traj = Trajectory {
         model: name,
         t: Vec::new(),
@@ -442,16 +480,21 @@ where
         traj.internal.push(z.to_vec());
     };
     let nonfinite = |names: &[String], y: &[f64], t: f64| -> Option<ModelError> {
-        y.iter().position(|v| !v.is_finite()).map(|i| ModelError::NonFiniteState {
-            model: name,
-            state: names[i].clone(),
-            value: y[i],
-            time: t,
-        })
+        y.iter()
+            .position(|v| !v.is_finite())
+            .map(|i| ModelError::NonFiniteState {
+                model: name,
+                state: names[i].clone(),
+                value: y[i],
+                time: t,
+            })
     };
 
     record(&mut traj, &sys, 0.0, &y);
-    let mut g_prev: Vec<f64> = events.iter().map(|e| event_value(e.signal, &y) - e.level).collect();
+    let mut g_prev: Vec<f64> = events
+        .iter()
+        .map(|e| event_value(e.signal, &y) - e.level)
+        .collect();
     let t_end = settings.t_end;
     let mut next_out = 1usize;
     let out_time = |k: usize| (k as f64 * settings.output_dt).min(t_end);
@@ -461,9 +504,17 @@ where
     sys.rhs(t, &y, &mut f0);
     if let Some(e) = nonfinite(&names, &f0, t) {
         return Err(match e {
-            ModelError::NonFiniteState { model, state, value, time } => {
-                ModelError::NonFiniteState { model, state: format!("d/dt of {state}"), value, time }
-            }
+            ModelError::NonFiniteState {
+                model,
+                state,
+                value,
+                time,
+            } => ModelError::NonFiniteState {
+                model,
+                state: format!("d/dt of {state}"),
+                value,
+                time,
+            },
             other => other,
         });
     }
@@ -515,10 +566,18 @@ where
                 return Err(e);
             }
             sys.rhs(t_new, &ynew, &mut k[4]);
-            dense = Dense::Hermite { y0: y.clone(), y1: ynew.clone(), f0: k1, f1: k[4].clone(), h };
+            dense = Dense::Hermite {
+                y0: y.clone(),
+                y1: ynew.clone(),
+                f0: k1,
+                f1: k[4].clone(),
+                h,
+            };
             traj.stats.accepted += 1;
         } else {
-            let Integrator::Dopri5 { rtol, atol, h_max } = settings.integrator else { unreachable!() };
+            let Integrator::Dopri5 { rtol, atol, h_max } = settings.integrator else {
+                unreachable!()
+            };
             k[0].copy_from_slice(&f0);
             macro_rules! stage {
                 ($dst:expr, $c:expr, [$($a:expr => $j:expr),*]) => {{
@@ -536,14 +595,25 @@ where
             stage!(4, C5, [A51 => 0, A52 => 1, A53 => 2, A54 => 3]);
             stage!(5, 1.0, [A61 => 0, A62 => 1, A63 => 2, A64 => 3, A65 => 4]);
             for i in 0..n {
-                ynew[i] = y[i] + h * (A71 * k[0][i] + A73 * k[2][i] + A74 * k[3][i] + A75 * k[4][i] + A76 * k[5][i]);
+                ynew[i] = y[i]
+                    + h * (A71 * k[0][i]
+                        + A73 * k[2][i]
+                        + A74 * k[3][i]
+                        + A75 * k[4][i]
+                        + A76 * k[5][i]);
             }
             sys.rhs(t + h, &ynew, &mut buf);
             k[6].copy_from_slice(&buf);
             let mut err = 0.0;
             let mut worst = (0usize, 0.0f64);
             for i in 0..n {
-                let e = h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i] + E7 * k[6][i]);
+                let e = h
+                    * (E1 * k[0][i]
+                        + E3 * k[2][i]
+                        + E4 * k[3][i]
+                        + E5 * k[4][i]
+                        + E6 * k[5][i]
+                        + E7 * k[6][i]);
                 let sc = atol + rtol * y[i].abs().max(ynew[i].abs());
                 let r = (e / sc).powi(2);
                 if !(r <= worst.1) {
@@ -554,13 +624,22 @@ where
             err = (err / n as f64).sqrt();
             if !err.is_finite() || err > 1.0 {
                 traj.stats.rejected += 1;
-                let fac = if err.is_finite() { (0.9 * err.powf(-0.2)).max(0.2) } else { 0.25 };
+                let fac = if err.is_finite() {
+                    (0.9 * err.powf(-0.2)).max(0.2)
+                } else {
+                    0.25
+                };
                 h *= fac;
                 if h < 1e-14 * t.abs().max(1.0) {
                     if let Some(e) = nonfinite(&names, &ynew, t) {
                         return Err(e);
                     }
-                    return Err(ModelError::StepSizeTooSmall { model: name, time: t, step: h, state: names[worst.0].clone() });
+                    return Err(ModelError::StepSizeTooSmall {
+                        model: name,
+                        time: t,
+                        step: h,
+                        state: names[worst.0].clone(),
+                    });
                 }
                 continue;
             }
@@ -574,25 +653,42 @@ where
                 r[1][i] = dy;
                 r[2][i] = bspl;
                 r[3][i] = dy - h * k[6][i] - bspl;
-                r[4][i] = h * (D1 * k[0][i] + D3 * k[2][i] + D4 * k[3][i] + D5 * k[4][i] + D6 * k[5][i] + D7 * k[6][i]);
+                r[4][i] = h
+                    * (D1 * k[0][i]
+                        + D3 * k[2][i]
+                        + D4 * k[3][i]
+                        + D5 * k[4][i]
+                        + D6 * k[5][i]
+                        + D7 * k[6][i]);
             }
             dense = Dense::Dp { r };
             // next step size
-            let fac = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+            let fac = if err == 0.0 {
+                5.0
+            } else {
+                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+            };
             h = (h * fac).min(h_max);
         }
         let h_step = t_new - t;
 
         // Events in this step: the earliest upward crossing.
         let mut first: Option<(f64, usize)> = None;
-        let g_new: Vec<f64> = events.iter().map(|e| event_value(e.signal, &ynew) - e.level).collect();
+        let g_new: Vec<f64> = events
+            .iter()
+            .map(|e| event_value(e.signal, &ynew) - e.level)
+            .collect();
         let mut hits: Vec<(f64, usize)> = Vec::new();
         for (j, e) in events.iter().enumerate() {
             if g_prev[j] < 0.0 && g_new[j] >= 0.0 {
                 let idx = event_index(e.signal);
                 let g = |th: f64| {
                     let v = dense.component(idx, th);
-                    let v = if matches!(e.signal, EventSignal::AbsState(_)) { v.abs() } else { v };
+                    let v = if matches!(e.signal, EventSignal::AbsState(_)) {
+                        v.abs()
+                    } else {
+                        v
+                    };
                     v - e.level
                 };
                 let (mut lo, mut hi) = (0.0f64, 1.0f64);
@@ -613,7 +709,10 @@ where
         hits.sort_by(|a, b| a.0.total_cmp(&b.0));
         for &(te, j) in &hits {
             if first.is_none() {
-                traj.events.push(EventHit { name: events[j].name.clone(), t: te });
+                traj.events.push(EventHit {
+                    name: events[j].name.clone(),
+                    t: te,
+                });
                 if events[j].terminal {
                     first = Some((te, j));
                 }
@@ -622,7 +721,8 @@ where
         let stop_at = first.map(|(te, _)| te);
         // Output samples up to the step end (or the terminal event).
         let horizon = stop_at.unwrap_or(t_new);
-        while next_out as f64 * settings.output_dt <= horizon + 1e-12 && out_time(next_out) <= t_end {
+        while next_out as f64 * settings.output_dt <= horizon + 1e-12 && out_time(next_out) <= t_end
+        {
             let to = out_time(next_out);
             if to > horizon {
                 break;
@@ -639,7 +739,10 @@ where
             traj.outcome = if events[j].name == "fall" && j == 0 && settings.fall_angle.is_some() {
                 Outcome::Fell { t: te }
             } else {
-                Outcome::Stopped { event: events[j].name.clone(), t: te }
+                Outcome::Stopped {
+                    event: events[j].name.clone(),
+                    t: te,
+                }
             };
             traj.stats.rhs_evals = sys.evals;
             return Ok(traj);
@@ -653,7 +756,9 @@ where
         if fixed {
             f0.copy_from_slice(&k[4]);
             if !last {
-                let Integrator::Rk4 { h: h0 } = settings.integrator else { unreachable!() };
+                let Integrator::Rk4 { h: h0 } = settings.integrator else {
+                    unreachable!()
+                };
                 h = h0;
             }
         } else {

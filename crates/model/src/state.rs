@@ -61,7 +61,8 @@ pub const POSE_NAMES: [&str; 3] = ["psi", "X", "Y"];
 pub const POSE_UNITS: [&str; 3] = ["rad", "m", "m"];
 
 /// S1 state names (eq. 35).
-pub const S1_STATE_NAMES: [&str; NX1] = ["phi", "delta", "y1", "psid", "phid", "deltad", "Yr", "Yf"];
+pub const S1_STATE_NAMES: [&str; NX1] =
+    ["phi", "delta", "y1", "psid", "phid", "deltad", "Yr", "Yf"];
 /// S1 state units.
 pub const S1_STATE_UNITS: [&str; NX1] = ["rad", "rad", "m/s", "rad/s", "rad/s", "rad/s", "N", "N"];
 /// S1 input names.

@@ -110,7 +110,11 @@ impl Tyre {
         let lambda = (spin * radius - x_w) / den;
         let alpha = -(y_w / den).atan(); // eq. (24)
         let alpha_eq = alpha + camber * self.camber_ratio; // eq. (26)
-        Slips { lambda, alpha, alpha_eq }
+        Slips {
+            lambda,
+            alpha,
+            alpha_eq,
+        }
     }
 
     /// Steady forces (X', Y') for the given slips, eqs. (28)-(30).

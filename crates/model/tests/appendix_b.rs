@@ -14,9 +14,24 @@ fn reference() -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>) {
     let text = include_str!("data/bonci2017_appendixB.json");
     let v: Value = serde_json::from_str(text).unwrap();
     let mat = |k: &str| -> Vec<Vec<f64>> {
-        v[k].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
     };
-    let b1 = v["B1"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let b1 = v["B1"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     (mat("A1_c0"), mat("A1_c1"), b1)
 }
 
@@ -34,7 +49,10 @@ fn b1_matches_appendix_to_1e3_relative() {
             assert!(ours.abs() < 1e-12, "B1[{i}] = {ours}, paper 0");
         } else {
             let rel = (ours - bp).abs() / bp.abs();
-            assert!(rel < 1e-3, "B1[{i}]: ours {ours}, paper {bp}, rel {rel:.2e}");
+            assert!(
+                rel < 1e-3,
+                "B1[{i}]: ours {ours}, paper {bp}, rel {rel:.2e}"
+            );
         }
     }
 }
@@ -50,9 +68,15 @@ fn a1_tyre_rows_match_appendix_to_1e3() {
                 let o = s1.a1()[(i, j)];
                 if p.abs() >= 1e-3 {
                     let rel = (o - p).abs() / p.abs();
-                    assert!(rel < 1e-3, "A1[{i}][{j}] at {x1} m/s: ours {o}, paper {p}, rel {rel:.2e}");
+                    assert!(
+                        rel < 1e-3,
+                        "A1[{i}][{j}] at {x1} m/s: ours {o}, paper {p}, rel {rel:.2e}"
+                    );
                 } else {
-                    assert!(o.abs() < 1e-3, "A1[{i}][{j}] at {x1} m/s: ours {o}, paper {p}");
+                    assert!(
+                        o.abs() < 1e-3,
+                        "A1[{i}][{j}] at {x1} m/s: ours {o}, paper {p}"
+                    );
                 }
             }
         }
@@ -73,7 +97,10 @@ fn a1_mechanical_rows_match_appendix_with_the_papers_mass_slip() {
                 if p.abs() >= 1e-3 {
                     let o = a[(i, j)];
                     let rel = (o - p).abs() / p.abs();
-                    assert!(rel < 2e-3, "A1[{i}][{j}] at {x1} m/s: ours {o}, paper {p}, rel {rel:.2e}");
+                    assert!(
+                        rel < 2e-3,
+                        "A1[{i}][{j}] at {x1} m/s: ours {o}, paper {p}, rel {rel:.2e}"
+                    );
                 }
             }
         }

@@ -43,7 +43,12 @@ fn default_files_are_valid_and_round_trip() {
 
 #[test]
 fn non_finite_numbers_are_rejected() {
-    for (key, v) in [("mr", "nan"), ("h", "inf"), ("c_alpha", "-inf"), ("zf", "nan")] {
+    for (key, v) in [
+        ("mr", "nan"),
+        ("h", "inf"),
+        ("c_alpha", "-inf"),
+        ("zf", "nan"),
+    ] {
         let (field, _, rule) = invalid(key, v);
         assert!(field.ends_with(key), "{field}");
         assert!(rule.contains("finite"));
@@ -52,7 +57,18 @@ fn non_finite_numbers_are_rejected() {
 
 #[test]
 fn non_positive_masses_and_inertias_are_rejected() {
-    for key in ["mr", "mf", "irx", "iry", "irz", "ifx", "ify", "ifz", "iry_wheel", "ify_wheel"] {
+    for key in [
+        "mr",
+        "mf",
+        "irx",
+        "iry",
+        "irz",
+        "ifx",
+        "ify",
+        "ifz",
+        "iry_wheel",
+        "ify_wheel",
+    ] {
         let (field, value, rule) = invalid(key, "-1.0");
         assert_eq!(field, format!("mass.{key}"));
         assert_eq!(value, -1.0);
@@ -77,7 +93,11 @@ fn non_positive_lengths_radii_and_stiffnesses_are_rejected() {
     assert!(rule.contains("l cos(eps) + t"));
     for key in ["c_alpha", "c_phi", "relax_y", "relax_x"] {
         let (field, ..) = invalid(key, "-5.0");
-        assert_eq!(field, format!("rear_tyre.{key}"), "the first occurrence is the rear tyre");
+        assert_eq!(
+            field,
+            format!("rear_tyre.{key}"),
+            "the first occurrence is the rear tyre"
+        );
     }
     for key in ["bx", "cx", "dx", "cy", "dy", "v_min"] {
         let (field, ..) = invalid(key, "0.0");
@@ -117,13 +137,19 @@ fn unknown_and_missing_keys_are_rejected_with_the_key_named() {
         other => panic!("expected a parse error, got {other:?}"),
     }
     let extra = format!("{BONCI2017_TOML}\n[extra]\nx = 1\n");
-    assert!(matches!(Params::from_toml_str(&extra, "x"), Err(ModelError::Parse { .. })));
+    assert!(matches!(
+        Params::from_toml_str(&extra, "x"),
+        Err(ModelError::Parse { .. })
+    ));
     let missing = BONCI2017_TOML.replace("h = 0.6157", "");
     match Params::from_toml_str(&missing, "m") {
         Err(ModelError::Parse { message, .. }) => assert!(message.contains("h"), "{message}"),
         other => panic!("{other:?}"),
     }
-    assert!(matches!(Params::load("/nonexistent/params.toml"), Err(ModelError::Io { .. })));
+    assert!(matches!(
+        Params::load("/nonexistent/params.toml"),
+        Err(ModelError::Io { .. })
+    ));
 }
 
 #[test]
@@ -140,16 +166,31 @@ fn nan_state_gives_the_typed_error() {
         other => panic!("{other:?}"),
     }
     match s.rhs_checked(&x[..5], &[0.0, 0.0]) {
-        Err(ModelError::Dimension { what, expected, got }) => assert_eq!((what, expected, got), ("state", 13, 5)),
+        Err(ModelError::Dimension {
+            what,
+            expected,
+            got,
+        }) => assert_eq!((what, expected, got), ("state", 13, 5)),
         other => panic!("{other:?}"),
     }
     x[PSID] = 0.0;
-    assert!(matches!(s.rhs_checked(&x, &[f64::INFINITY, 0.0]), Err(ModelError::NonFiniteInput { input: "tau", .. })));
+    assert!(matches!(
+        s.rhs_checked(&x, &[f64::INFINITY, 0.0]),
+        Err(ModelError::NonFiniteInput { input: "tau", .. })
+    ));
     // In a simulation: the initial state is checked, and the run names the model.
     let mut x0 = SVector::<f64, NX>::from_column_slice(&x);
     x0[YF] = f64::NAN;
-    match simulate(&s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &Settings::default()) {
-        Err(ModelError::NonFiniteState { model, state, time, .. }) => {
+    match simulate(
+        &s,
+        &x0,
+        [0.0; 3],
+        &ConstantInput(SVector::<f64, NU>::zeros()),
+        &Settings::default(),
+    ) {
+        Err(ModelError::NonFiniteState {
+            model, state, time, ..
+        }) => {
             assert_eq!((model, time), ("S", 0.0));
             assert!(state.contains("Yf"));
         }
@@ -168,7 +209,11 @@ fn a_diverging_input_stops_the_run_with_an_error_naming_state_and_time() {
     let law = motodyn_model::simulate::FnInput(|t: f64, _x: &SVector<f64, NX>| {
         SVector::<f64, NU>::new(if t > 0.5 { f64::NAN } else { 0.0 }, 0.0)
     });
-    let settings = Settings { integrator: motodyn_model::simulate::Integrator::Rk4 { h: 1e-3 }, t_end: 1.0, ..Settings::default() };
+    let settings = Settings {
+        integrator: motodyn_model::simulate::Integrator::Rk4 { h: 1e-3 },
+        t_end: 1.0,
+        ..Settings::default()
+    };
     match simulate(&s, &x0, [0.0; 3], &law, &settings) {
         Err(ModelError::NonFiniteState { model, time, .. }) => {
             assert_eq!(model, "S");
@@ -185,17 +230,32 @@ fn unknown_model_names_are_rejected() {
         other => panic!("{other:?}"),
     }
     assert_eq!("S3".parse::<ModelKind>().unwrap(), ModelKind::S3);
-    assert!(matches!(AnyModel::new(ModelKind::S1, Params::default(), None), Err(ModelError::InvalidSetting { field: "x1", .. })));
-    assert!(matches!(AnyModel::new(ModelKind::S1, Params::default(), Some(-3.0)), Err(ModelError::InvalidSetting { field: "x1", .. })));
+    assert!(matches!(
+        AnyModel::new(ModelKind::S1, Params::default(), None),
+        Err(ModelError::InvalidSetting { field: "x1", .. })
+    ));
+    assert!(matches!(
+        AnyModel::new(ModelKind::S1, Params::default(), Some(-3.0)),
+        Err(ModelError::InvalidSetting { field: "x1", .. })
+    ));
 }
 
 #[test]
 fn bad_settings_are_rejected() {
     let s = S::new(Params::default()).unwrap();
     let x0 = SVector::<f64, NX>::zeros();
-    let st = Settings { t_end: -1.0, ..Settings::default() };
+    let st = Settings {
+        t_end: -1.0,
+        ..Settings::default()
+    };
     assert!(matches!(
-        simulate(&s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &st),
+        simulate(
+            &s,
+            &x0,
+            [0.0; 3],
+            &ConstantInput(SVector::<f64, NU>::zeros()),
+            &st
+        ),
         Err(ModelError::InvalidSetting { field: "t_end", .. })
     ));
 }

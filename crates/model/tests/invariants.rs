@@ -19,14 +19,25 @@ use nalgebra::SVector;
 fn free_model() -> (S, Params) {
     let mut p = Params::default();
     p.steering.damper = 0.0;
-    let s = S::with_switches(p.clone(), ForceSwitches { tyres: false, front_load: false }).unwrap();
+    let s = S::with_switches(
+        p.clone(),
+        ForceSwitches {
+            tyres: false,
+            front_load: false,
+        },
+    )
+    .unwrap();
     (s, p)
 }
 
 fn quantities(p: &Params, x: &SVector<f64, NX>, pose: [f64; 3]) -> (f64, [f64; 2], f64) {
     let wv = Vec7::from([x[X1], x[Y1], x[PSID], x[PHID], x[DELTAD], x[THRD], x[THFD]]);
     let inv = invariants(p, x[PHI], x[DELTA], &wv, pose);
-    (inv.kinetic + inv.potential, inv.momentum, inv.angular_momentum_z)
+    (
+        inv.kinetic + inv.potential,
+        inv.momentum,
+        inv.angular_momentum_z,
+    )
 }
 
 #[test]
@@ -44,13 +55,24 @@ fn free_motion_conserves_energy_and_momenta() {
     x0[THFD] = 38.0;
     let pose0 = [0.3, 1.0, -2.0];
     let settings = Settings {
-        integrator: Integrator::Dopri5 { rtol: 1e-12, atol: 1e-12, h_max: 0.01 },
+        integrator: Integrator::Dopri5 {
+            rtol: 1e-12,
+            atol: 1e-12,
+            h_max: 0.01,
+        },
         t_end: 3.0,
         output_dt: 0.05,
         fall_angle: None,
         ..Settings::default()
     };
-    let traj = simulate(&model, &x0, pose0, &ConstantInput(SVector::<f64, NU>::zeros()), &settings).unwrap();
+    let traj = simulate(
+        &model,
+        &x0,
+        pose0,
+        &ConstantInput(SVector::<f64, NU>::zeros()),
+        &settings,
+    )
+    .unwrap();
     assert_eq!(traj.t.last().copied(), Some(3.0));
     let (e0, p0, h0) = quantities(&p, &x0, pose0);
     let pnorm = p0[0].hypot(p0[1]);
@@ -66,7 +88,11 @@ fn free_motion_conserves_energy_and_momenta() {
     assert!(max_roll > 1.0, "roll stayed below {max_roll} rad");
     assert!(worst.0 < 1e-8, "T + V drift {:.2e}", worst.0);
     assert!(worst.1 < 1e-8, "horizontal momentum drift {:.2e}", worst.1);
-    assert!(worst.2 < 1e-8, "vertical angular momentum drift {:.2e}", worst.2);
+    assert!(
+        worst.2 < 1e-8,
+        "vertical angular momentum drift {:.2e}",
+        worst.2
+    );
 }
 
 #[test]
@@ -74,7 +100,14 @@ fn a_damper_dissipates_energy() {
     // The same motion with the steering damper on: T + V must fall, by the damper's
     // work, which shows the conservation test is sensitive to non-conservative terms.
     let p = Params::default();
-    let model = S::with_switches(p.clone(), ForceSwitches { tyres: false, front_load: false }).unwrap();
+    let model = S::with_switches(
+        p.clone(),
+        ForceSwitches {
+            tyres: false,
+            front_load: false,
+        },
+    )
+    .unwrap();
     let mut x0 = SVector::<f64, NX>::zeros();
     x0[PHI] = 0.05;
     x0[X1] = 10.0;
@@ -82,14 +115,28 @@ fn a_damper_dissipates_energy() {
     x0[THRD] = 10.0 / 0.3048;
     x0[THFD] = 10.0 / 0.3048;
     let settings = Settings {
-        integrator: Integrator::Dopri5 { rtol: 1e-11, atol: 1e-11, h_max: 0.01 },
+        integrator: Integrator::Dopri5 {
+            rtol: 1e-11,
+            atol: 1e-11,
+            h_max: 0.01,
+        },
         t_end: 0.5,
         output_dt: 0.05,
         fall_angle: None,
         ..Settings::default()
     };
-    let traj = simulate(&model, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &settings).unwrap();
+    let traj = simulate(
+        &model,
+        &x0,
+        [0.0; 3],
+        &ConstantInput(SVector::<f64, NU>::zeros()),
+        &settings,
+    )
+    .unwrap();
     let (e0, _, _) = quantities(&p, &x0, [0.0; 3]);
     let (e1, _, _) = quantities(&p, traj.x.last().unwrap(), *traj.pose.last().unwrap());
-    assert!(e0 - e1 > 1e-3 * e0.abs().max(1.0) * 1e-3, "energy did not fall: {e0} -> {e1}");
+    assert!(
+        e0 - e1 > 1e-3 * e0.abs().max(1.0) * 1e-3,
+        "energy did not fall: {e0} -> {e1}"
+    );
 }

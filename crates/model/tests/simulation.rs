@@ -1,7 +1,9 @@
 //! The integrators and the event location against a problem with a known solution,
 //! and the fall of the real model.
 
-use motodyn_model::simulate::{ConstantInput, EventSignal, Integrator, Outcome, Settings, Threshold, simulate};
+use motodyn_model::simulate::{
+    ConstantInput, EventSignal, Integrator, Outcome, Settings, Threshold, simulate,
+};
 use motodyn_model::state::*;
 use motodyn_model::{Model, Params, S, Scalar};
 use nalgebra::SVector;
@@ -41,10 +43,22 @@ fn run(integrator: Integrator) -> (motodyn_model::simulate::Trajectory<2, 1>, f6
         t_end: 2.0,
         output_dt: 0.01,
         fall_angle: Some(1.9),
-        thresholds: vec![Threshold { name: "phi 1.2".into(), signal: EventSignal::AbsState(0), level, terminal: false }],
+        thresholds: vec![Threshold {
+            name: "phi 1.2".into(),
+            signal: EventSignal::AbsState(0),
+            level,
+            terminal: false,
+        }],
         ..Settings::default()
     };
-    let tr = simulate(&m, &SVector::<f64, 2>::new(0.0, a * w), [0.0; 3], &ConstantInput(SVector::<f64, 1>::zeros()), &settings).unwrap();
+    let tr = simulate(
+        &m,
+        &SVector::<f64, 2>::new(0.0, a * w),
+        [0.0; 3],
+        &ConstantInput(SVector::<f64, 1>::zeros()),
+        &settings,
+    )
+    .unwrap();
     let t_level = (level / a).asin() / w;
     let t_fall = (1.9 / a).asin() / w;
     (tr, t_level, t_fall)
@@ -52,12 +66,24 @@ fn run(integrator: Integrator) -> (motodyn_model::simulate::Trajectory<2, 1>, f6
 
 #[test]
 fn events_are_located_to_a_microsecond() {
-    for integ in [Integrator::Dopri5 { rtol: 1e-10, atol: 1e-10, h_max: 0.1 }, Integrator::Rk4 { h: 1e-3 }] {
+    for integ in [
+        Integrator::Dopri5 {
+            rtol: 1e-10,
+            atol: 1e-10,
+            h_max: 0.1,
+        },
+        Integrator::Rk4 { h: 1e-3 },
+    ] {
         let (tr, t_level, t_fall) = run(integ);
         let hit = tr.event_time("phi 1.2").unwrap();
-        assert!((hit - t_level).abs() < 1e-6, "{integ:?}: {hit} vs {t_level}");
+        assert!(
+            (hit - t_level).abs() < 1e-6,
+            "{integ:?}: {hit} vs {t_level}"
+        );
         match tr.outcome {
-            Outcome::Fell { t } => assert!((t - t_fall).abs() < 1e-6, "{integ:?}: fall {t} vs {t_fall}"),
+            Outcome::Fell { t } => {
+                assert!((t - t_fall).abs() < 1e-6, "{integ:?}: fall {t} vs {t_fall}")
+            }
             ref o => panic!("{o:?}"),
         }
         // The last sample is the fall itself; earlier samples are on the output grid.
@@ -68,7 +94,10 @@ fn events_are_located_to_a_microsecond() {
         }
         // The dense output is accurate between steps.
         for (t, x) in tr.t.iter().zip(&tr.x) {
-            assert!((x[0] - 2.0 * (3.0 * t).sin()).abs() < 1e-6, "{integ:?} at {t}");
+            assert!(
+                (x[0] - 2.0 * (3.0 * t).sin()).abs() < 1e-6,
+                "{integ:?} at {t}"
+            );
         }
     }
 }
@@ -76,8 +105,20 @@ fn events_are_located_to_a_microsecond() {
 #[test]
 fn completed_run_ends_at_t_end_on_the_grid() {
     let m = Oscillator { w: 1.0 };
-    let settings = Settings { t_end: 1.005, output_dt: 0.1, fall_angle: None, ..Settings::default() };
-    let tr = simulate(&m, &SVector::<f64, 2>::new(0.0, 0.1), [0.0; 3], &ConstantInput(SVector::<f64, 1>::zeros()), &settings).unwrap();
+    let settings = Settings {
+        t_end: 1.005,
+        output_dt: 0.1,
+        fall_angle: None,
+        ..Settings::default()
+    };
+    let tr = simulate(
+        &m,
+        &SVector::<f64, 2>::new(0.0, 0.1),
+        [0.0; 3],
+        &ConstantInput(SVector::<f64, 1>::zeros()),
+        &settings,
+    )
+    .unwrap();
     assert_eq!(tr.outcome, Outcome::Completed);
     assert_eq!(tr.t.len(), 12);
     assert_eq!(*tr.t.last().unwrap(), 1.005);
@@ -93,8 +134,25 @@ fn the_motorcycle_without_rider_falls_and_the_fall_time_converges() {
     x0[THRD] = 5.0 / 0.3048;
     x0[THFD] = 5.0 / 0.3048;
     let fall = |rtol: f64| {
-        let st = Settings { integrator: Integrator::Dopri5 { rtol, atol: rtol, h_max: 0.01 }, t_end: 10.0, ..Settings::default() };
-        match simulate(&s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &st).unwrap().outcome {
+        let st = Settings {
+            integrator: Integrator::Dopri5 {
+                rtol,
+                atol: rtol,
+                h_max: 0.01,
+            },
+            t_end: 10.0,
+            ..Settings::default()
+        };
+        match simulate(
+            &s,
+            &x0,
+            [0.0; 3],
+            &ConstantInput(SVector::<f64, NU>::zeros()),
+            &st,
+        )
+        .unwrap()
+        .outcome
+        {
             Outcome::Fell { t } => t,
             o => panic!("{o:?}"),
         }
@@ -102,8 +160,21 @@ fn the_motorcycle_without_rider_falls_and_the_fall_time_converges() {
     let (a, b) = (fall(1e-7), fall(1e-9));
     assert!(a > 0.3 && a < 10.0);
     assert!((a - b).abs() < 1e-4, "{a} vs {b}");
-    let st = Settings { integrator: Integrator::Rk4 { h: 5e-4 }, t_end: 10.0, ..Settings::default() };
-    match simulate(&s, &x0, [0.0; 3], &ConstantInput(SVector::<f64, NU>::zeros()), &st).unwrap().outcome {
+    let st = Settings {
+        integrator: Integrator::Rk4 { h: 5e-4 },
+        t_end: 10.0,
+        ..Settings::default()
+    };
+    match simulate(
+        &s,
+        &x0,
+        [0.0; 3],
+        &ConstantInput(SVector::<f64, NU>::zeros()),
+        &st,
+    )
+    .unwrap()
+    .outcome
+    {
         Outcome::Fell { t } => assert!((t - b).abs() < 1e-4, "RK4 {t} vs DOPRI5 {b}"),
         o => panic!("{o:?}"),
     }

@@ -32,13 +32,19 @@ fn mirror(x: &SVector<f64, NX>) -> SVector<f64, NX> {
 
 fn check_mirror<M: Model<NX, NU>>(m: &M) {
     let x0 = generic_state();
-    let law = FnInput(|t: f64, _x: &SVector<f64, NX>| SVector::<f64, NU>::new(3.0 * (5.0 * t).sin(), -40.0 * t));
+    let law = FnInput(|t: f64, _x: &SVector<f64, NX>| {
+        SVector::<f64, NU>::new(3.0 * (5.0 * t).sin(), -40.0 * t)
+    });
     let law_m = FnInput(|t: f64, _x: &SVector<f64, NX>| {
         let u = [3.0 * (5.0 * t).sin(), -40.0 * t];
         SVector::<f64, NU>::from(mirror_input(&u))
     });
     let settings = Settings {
-        integrator: Integrator::Dopri5 { rtol: 1e-10, atol: 1e-10, h_max: 0.01 },
+        integrator: Integrator::Dopri5 {
+            rtol: 1e-10,
+            atol: 1e-10,
+            h_max: 0.01,
+        },
         t_end: 1.0,
         output_dt: 0.1,
         ..Settings::default()
@@ -46,16 +52,28 @@ fn check_mirror<M: Model<NX, NU>>(m: &M) {
     let a = simulate(m, &x0, [0.0; 3], &law, &settings).unwrap();
     let b = simulate(m, &mirror(&x0), [0.0; 3], &law_m, &settings).unwrap();
     assert_eq!(a.t.len(), b.t.len());
-    let scale = [1.0, 1.0, 20.0, 1.0, 1.0, 1.0, 1.0, 60.0, 60.0, 1e3, 1e3, 1e3, 1e3];
+    let scale = [
+        1.0, 1.0, 20.0, 1.0, 1.0, 1.0, 1.0, 60.0, 60.0, 1e3, 1e3, 1e3, 1e3,
+    ];
     for (xa, xb) in a.x.iter().zip(&b.x) {
         let xm = mirror(xb);
         for i in 0..NX {
-            assert!((xa[i] - xm[i]).abs() < 1e-9 * scale[i], "{}: {} vs mirrored {}", m.name(), xa[i], xm[i]);
+            assert!(
+                (xa[i] - xm[i]).abs() < 1e-9 * scale[i],
+                "{}: {} vs mirrored {}",
+                m.name(),
+                xa[i],
+                xm[i]
+            );
         }
         // and the motion is not trivially symmetric
     }
     for (pa, pb) in a.pose.iter().zip(&b.pose) {
-        assert!((pa[0] + pb[0]).abs() < 1e-9 && (pa[1] - pb[1]).abs() < 1e-8 && (pa[2] + pb[2]).abs() < 1e-8);
+        assert!(
+            (pa[0] + pb[0]).abs() < 1e-9
+                && (pa[1] - pb[1]).abs() < 1e-8
+                && (pa[2] + pb[2]).abs() < 1e-8
+        );
     }
     assert!(a.x.last().unwrap()[PHI].abs() > 1e-3);
 }
@@ -84,7 +102,11 @@ fn s3_equals_s_with_equal_delta_derivative_at_zero_steer() {
             let sc = fs[i].abs().max(1.0);
             assert!((fs[i] - f3[i]).abs() < 1e-10 * sc, "f[{i}] at phi {phi}");
             let d = js[(i, DELTA)];
-            assert!((d - j3[(i, DELTA)]).abs() < 1e-8 * d.abs().max(1.0), "df[{i}]/ddelta at phi {phi}: {d} vs {}", j3[(i, DELTA)]);
+            assert!(
+                (d - j3[(i, DELTA)]).abs() < 1e-8 * d.abs().max(1.0),
+                "df[{i}]/ddelta at phi {phi}: {d} vs {}",
+                j3[(i, DELTA)]
+            );
         }
         // Away from delta = 0 they differ at second order: the test can tell them apart.
         x[DELTA] = 0.2;
@@ -105,14 +127,24 @@ fn s2_equals_s_with_equal_roll_and_steer_derivatives_at_upright() {
     let (js, _) = jacobians(&s, &x, &u);
     let (j2, _) = jacobians(&s2, &x, &u);
     for i in 0..NX {
-        assert!((fs[i] - f2[i]).abs() < 1e-10 * fs[i].abs().max(1.0), "f[{i}]");
+        assert!(
+            (fs[i] - f2[i]).abs() < 1e-10 * fs[i].abs().max(1.0),
+            "f[{i}]"
+        );
         for j in [PHI, DELTA] {
             let d = js[(i, j)];
-            assert!((d - j2[(i, j)]).abs() < 1e-8 * d.abs().max(1.0), "df[{i}]/dx[{j}]: {d} vs {}", j2[(i, j)]);
+            assert!(
+                (d - j2[(i, j)]).abs() < 1e-8 * d.abs().max(1.0),
+                "df[{i}]/dx[{j}]: {d} vs {}",
+                j2[(i, j)]
+            );
         }
     }
     x[PHI] = 0.5;
-    assert!((s.rhs(&x, &u) - s2.rhs(&x, &u)).norm() > 1e-4, "S2 equals S at 0.5 rad roll");
+    assert!(
+        (s.rhs(&x, &u) - s2.rhs(&x, &u)).norm() > 1e-4,
+        "S2 equals S at 0.5 rad roll"
+    );
 }
 
 #[test]
@@ -125,19 +157,29 @@ fn s1_is_the_jacobian_of_s_at_straight_running() {
         x[THRD] = v / p.geometry.rr;
         x[THFD] = v / p.geometry.rf;
         let (a, b) = jacobians(&s, &x, &SVector::<f64, NU>::zeros());
-        assert!(a.iter().all(|e| e.is_finite()), "Jacobian of S at straight running is not finite");
+        assert!(
+            a.iter().all(|e| e.is_finite()),
+            "Jacobian of S at straight running is not finite"
+        );
         let s1 = S1::new(&p, v).unwrap();
         for (i, &si) in S1_IN_S.iter().enumerate() {
             for (j, &sj) in S1_IN_S.iter().enumerate() {
                 let (ours, lin) = (a[(si, sj)], s1.a1()[(i, j)]);
-                assert!((ours - lin).abs() < 1e-8 * lin.abs().max(1.0), "A1[{i}][{j}] at {v}: S {ours}, S1 {lin}");
+                assert!(
+                    (ours - lin).abs() < 1e-8 * lin.abs().max(1.0),
+                    "A1[{i}][{j}] at {v}: S {ours}, S1 {lin}"
+                );
             }
             assert!((b[(si, TAU)] - s1.b1()[i]).abs() < 1e-10);
         }
         // The lateral block decouples from x1, the spins and the longitudinal forces.
         for &si in &S1_IN_S {
             for sj in [X1, THRD, THFD, XR, XF] {
-                assert!(a[(si, sj)].abs() < 1e-9 * v.max(1.0) * 1e3, "coupling ({si}, {sj}) = {}", a[(si, sj)]);
+                assert!(
+                    a[(si, sj)].abs() < 1e-9 * v.max(1.0) * 1e3,
+                    "coupling ({si}, {sj}) = {}",
+                    a[(si, sj)]
+                );
             }
         }
     }
@@ -151,9 +193,25 @@ fn s1_weave_and_wobble_are_stable_at_moderate_speed() {
     let s1 = S1::new(&Params::default(), 20.0).unwrap();
     let mut x = SVector::<f64, NX1>::zeros();
     x[1] = 0.01;
-    let settings = Settings { t_end: 4.0, fall_angle: None, ..Settings::default() };
-    let tr = simulate(&s1, &x, [0.0; 3], &FnInput(|_t, _x: &SVector<f64, NX1>| SVector::<f64, 1>::zeros()), &settings).unwrap();
-    let late = tr.x.iter().rev().take(50).map(|x| x[1].abs()).fold(0.0, f64::max);
+    let settings = Settings {
+        t_end: 4.0,
+        fall_angle: None,
+        ..Settings::default()
+    };
+    let tr = simulate(
+        &s1,
+        &x,
+        [0.0; 3],
+        &FnInput(|_t, _x: &SVector<f64, NX1>| SVector::<f64, 1>::zeros()),
+        &settings,
+    )
+    .unwrap();
+    let late =
+        tr.x.iter()
+            .rev()
+            .take(50)
+            .map(|x| x[1].abs())
+            .fold(0.0, f64::max);
     assert!(tr.pose.is_empty());
     assert!(late < 0.01, "steer response did not decay: {late}");
 }

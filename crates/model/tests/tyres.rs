@@ -14,7 +14,11 @@ fn tyres(mode: CombinedSlip) -> [Tyre; 2] {
 }
 
 fn slips(lambda: f64, alpha: f64, camber: f64, t: &Tyre) -> Slips<f64> {
-    Slips { lambda, alpha, alpha_eq: alpha + t.camber_ratio * camber }
+    Slips {
+        lambda,
+        alpha,
+        alpha_eq: alpha + t.camber_ratio * camber,
+    }
 }
 
 #[test]
@@ -24,16 +28,33 @@ fn zero_slip_stiffnesses_are_the_linear_tyre_data() {
         for (t, lin) in tyres(mode).iter().zip([&p.rear_tyre, &p.front_tyre]) {
             // dY'/dalpha at zero slip = C_alpha; dY'/dcamber = C_phi (eq. 26).
             let a = Dual64::from_re(0.0).derivative();
-            let s = Slips { lambda: Dual64::from_re(0.0), alpha: a, alpha_eq: a };
+            let s = Slips {
+                lambda: Dual64::from_re(0.0),
+                alpha: a,
+                alpha_eq: a,
+            };
             let (_, y) = t.forces(&s);
-            assert!((y.eps - lin.c_alpha).abs() < 1e-6 * lin.c_alpha, "{mode:?}: {} vs {}", y.eps, lin.c_alpha);
+            assert!(
+                (y.eps - lin.c_alpha).abs() < 1e-6 * lin.c_alpha,
+                "{mode:?}: {} vs {}",
+                y.eps,
+                lin.c_alpha
+            );
             let c = Dual64::from_re(0.0).derivative();
-            let s = Slips { lambda: Dual64::from_re(0.0), alpha: Dual64::from_re(0.0), alpha_eq: c * t.camber_ratio };
+            let s = Slips {
+                lambda: Dual64::from_re(0.0),
+                alpha: Dual64::from_re(0.0),
+                alpha_eq: c * t.camber_ratio,
+            };
             let (_, y) = t.forces(&s);
             assert!((y.eps - lin.c_phi).abs() < 1e-6 * lin.c_phi);
             // dX'/dlambda = |Z| Bx Cx Dx; no cross terms at zero slip.
             let l = Dual64::from_re(0.0).derivative();
-            let s = Slips { lambda: l, alpha: Dual64::from_re(0.0), alpha_eq: Dual64::from_re(0.0) };
+            let s = Slips {
+                lambda: l,
+                alpha: Dual64::from_re(0.0),
+                alpha_eq: Dual64::from_re(0.0),
+            };
             let (x, y) = t.forces(&s);
             let kx = t.z_abs * t.bx * t.cx * t.dx;
             assert!((x.eps - kx).abs() < 1e-6 * kx);
@@ -45,10 +66,22 @@ fn zero_slip_stiffnesses_are_the_linear_tyre_data() {
 #[test]
 fn pure_slip_peak_is_load_times_d() {
     for t in tyres(CombinedSlip::Paper) {
-        let peak_y = (0..200_000).map(|i| t.y0(i as f64 * 1e-5)).fold(0.0, f64::max);
-        let peak_x = (0..200_000).map(|i| t.x0(i as f64 * 1e-5)).fold(0.0, f64::max);
-        assert!((peak_y - t.peak_y()).abs() < 1e-6 * t.peak_y(), "{peak_y} vs {}", t.peak_y());
-        assert!((peak_x - t.peak_x()).abs() < 1e-6 * t.peak_x(), "{peak_x} vs {}", t.peak_x());
+        let peak_y = (0..200_000)
+            .map(|i| t.y0(i as f64 * 1e-5))
+            .fold(0.0, f64::max);
+        let peak_x = (0..200_000)
+            .map(|i| t.x0(i as f64 * 1e-5))
+            .fold(0.0, f64::max);
+        assert!(
+            (peak_y - t.peak_y()).abs() < 1e-6 * t.peak_y(),
+            "{peak_y} vs {}",
+            t.peak_y()
+        );
+        assert!(
+            (peak_x - t.peak_x()).abs() < 1e-6 * t.peak_x(),
+            "{peak_x} vs {}",
+            t.peak_x()
+        );
     }
     // The formula itself: D sin(pi/2) at the peak.
     assert!((magic(0.2f64, 10.0, 1.9, 0.8, 0.0).abs() - 0.8).abs() < 0.2);
@@ -111,7 +144,11 @@ fn dual_and_real_evaluations_agree() {
     let t = tyres(CombinedSlip::Paper)[0];
     let s = slips(-0.04, 0.05, 0.6, &t);
     let (x, y) = t.forces(&s);
-    let sd = Slips { lambda: Dual64::from_re(-0.04), alpha: Dual64::from_re(0.05), alpha_eq: Dual64::from_re(s.alpha_eq) };
+    let sd = Slips {
+        lambda: Dual64::from_re(-0.04),
+        alpha: Dual64::from_re(0.05),
+        alpha_eq: Dual64::from_re(s.alpha_eq),
+    };
     let (xd, yd) = t.forces(&sd);
     assert_eq!(x, xd.re);
     assert_eq!(y, yd.re);

@@ -52,10 +52,18 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
     /// [`ModelError::NonFiniteInput`].
     fn rhs_checked(&self, x: &[f64], u: &[f64]) -> Result<Vec<f64>> {
         if x.len() != NX {
-            return Err(ModelError::Dimension { what: "state", expected: NX, got: x.len() });
+            return Err(ModelError::Dimension {
+                what: "state",
+                expected: NX,
+                got: x.len(),
+            });
         }
         if u.len() != NU {
-            return Err(ModelError::Dimension { what: "input", expected: NU, got: u.len() });
+            return Err(ModelError::Dimension {
+                what: "input",
+                expected: NU,
+                got: u.len(),
+            });
         }
         let xs = SVector::<f64, NX>::from_column_slice(x);
         let us = SVector::<f64, NU>::from_column_slice(u);
@@ -91,17 +99,24 @@ pub fn jacobians<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     model: &M,
     x: &SVector<f64, NX>,
     u: &SVector<f64, NU>,
-) -> (nalgebra::SMatrix<f64, NX, NX>, nalgebra::SMatrix<f64, NX, NU>) {
+) -> (
+    nalgebra::SMatrix<f64, NX, NX>,
+    nalgebra::SMatrix<f64, NX, NU>,
+) {
     use nalgebra::{Const, U1};
     use num_dual::DualSVec64;
     let xd = SVector::<DualSVec64<NX>, NX>::from_fn(|i, _| DualSVec64::from_re(x[i]).derivative(i));
     let ud = u.map(DualSVec64::<NX>::from_re);
     let fx = model.rhs(&xd, &ud);
-    let a = nalgebra::SMatrix::<f64, NX, NX>::from_fn(|i, j| fx[i].eps.clone().unwrap_generic(Const::<NX>, U1)[j]);
+    let a = nalgebra::SMatrix::<f64, NX, NX>::from_fn(|i, j| {
+        fx[i].eps.clone().unwrap_generic(Const::<NX>, U1)[j]
+    });
     let xu = x.map(DualSVec64::<NU>::from_re);
     let ud = SVector::<DualSVec64<NU>, NU>::from_fn(|i, _| DualSVec64::from_re(u[i]).derivative(i));
     let fu = model.rhs(&xu, &ud);
-    let b = nalgebra::SMatrix::<f64, NX, NU>::from_fn(|i, j| fu[i].eps.clone().unwrap_generic(Const::<NU>, U1)[j]);
+    let b = nalgebra::SMatrix::<f64, NX, NU>::from_fn(|i, j| {
+        fu[i].eps.clone().unwrap_generic(Const::<NU>, U1)[j]
+    });
     (a, b)
 }
 
@@ -150,7 +165,9 @@ impl std::str::FromStr for ModelKind {
             "s3" => Ok(Self::S3),
             "s2" => Ok(Self::S2),
             "s1" => Ok(Self::S1),
-            _ => Err(ModelError::UnknownModel { name: s.to_string() }),
+            _ => Err(ModelError::UnknownModel {
+                name: s.to_string(),
+            }),
         }
     }
 }

@@ -21,9 +21,22 @@ pub struct S {
 
 /// Names of the derived signals of S, S3, S2 ([`Model::signals`]).
 pub const SIGNAL_NAMES: [&str; 16] = [
-    "lambda_r", "alpha_r", "alpha_eq_r", "sigma_x_r", "sigma_y_r", "lambda_f", "alpha_f",
-    "alpha_eq_f", "sigma_x_f", "sigma_y_f", "camber_f", "gamma", "util_r", "util_f",
-    "x_contact_r", "x_contact_f",
+    "lambda_r",
+    "alpha_r",
+    "alpha_eq_r",
+    "sigma_x_r",
+    "sigma_y_r",
+    "lambda_f",
+    "alpha_f",
+    "alpha_eq_f",
+    "sigma_x_f",
+    "sigma_y_f",
+    "camber_f",
+    "gamma",
+    "util_r",
+    "util_f",
+    "x_contact_r",
+    "x_contact_f",
 ];
 
 /// What the tyres see at one state: slips of both wheels and the steady forces.
@@ -59,7 +72,12 @@ impl S {
     /// The parameters do not validate.
     pub fn with_switches(params: Params, switches: ForceSwitches) -> Result<Self> {
         params.validate()?;
-        Ok(Self { rear: Tyre::rear(&params), front: Tyre::front(&params), params, switches })
+        Ok(Self {
+            rear: Tyre::rear(&params),
+            front: Tyre::front(&params),
+            params,
+            switches,
+        })
     }
 
     /// The parameters.
@@ -101,11 +119,26 @@ impl S {
     /// The mechanical right-hand side `wdot = M^-1 F` at (phi, delta) with the
     /// quasi-velocities `w`, the tyre-force states `[Xr, Xf, Yr, Yf]` and the inputs.
     /// S3 and S2 expand this function.
-    pub fn mechanical<T: Scalar>(&self, phi: T, delta: T, wv: &Vec7<T>, forces: &[T; 4], input: &[T; 2]) -> Vec7<T> {
+    pub fn mechanical<T: Scalar>(
+        &self,
+        phi: T,
+        delta: T,
+        wv: &Vec7<T>,
+        forces: &[T; 4],
+        input: &[T; 2],
+    ) -> Vec7<T> {
         let p = &self.params;
         let geo = Geometry::new(p, phi, delta);
-        let q = mechanics::generalized_forces(p, &geo, delta, wv[crate::state::w::DELTAD], forces, input, self.switches);
-        let (m, f) = mechanics::equations(p, phi, delta, wv, &q);
+        let q = mechanics::generalized_forces(
+            p,
+            &geo,
+            delta,
+            wv[crate::state::w::DELTAD],
+            forces,
+            input,
+            self.switches,
+        );
+        let (m, f) = mechanics::equations_at(p, &geo, phi, delta, wv, &q);
         mechanics::solve_spd(&m, &f)
     }
 
@@ -120,8 +153,12 @@ impl S {
         let wv = Vec7::from([x[X1], x[Y1], x[PSID], x[PHID], x[DELTAD], x[THRD], x[THFD]]);
         let forces = [x[XR], x[XF], x[YR], x[YF]];
         let wd = mech(x[PHI], x[DELTA], &wv, &forces, &[u[TAU], u[TRW]]);
-        let (dxr, dyr) = self.rear.relaxation(x[X1], (ty.steady[0], ty.steady[2]), (x[XR], x[YR]));
-        let (dxf, dyf) = self.front.relaxation(x[X1], (ty.steady[1], ty.steady[3]), (x[XF], x[YF]));
+        let (dxr, dyr) = self
+            .rear
+            .relaxation(x[X1], (ty.steady[0], ty.steady[2]), (x[XR], x[YR]));
+        let (dxf, dyf) = self
+            .front
+            .relaxation(x[X1], (ty.steady[1], ty.steady[3]), (x[XF], x[YF]));
         SVector::<T, NX>::from([
             x[PHID], x[DELTAD], wd[0], wd[1], wd[2], wd[3], wd[4], wd[5], wd[6], dxr, dxf, dyr, dyf,
         ])
@@ -186,7 +223,11 @@ macro_rules! impl_13_state_model {
                 #[allow(clippy::redundant_closure_call)]
                 ($rhs)(self, x, u)
             }
-            fn pose_rates(&self, x: &nalgebra::SVector<f64, { $crate::state::NX }>, psi: f64) -> Option<[f64; 3]> {
+            fn pose_rates(
+                &self,
+                x: &nalgebra::SVector<f64, { $crate::state::NX }>,
+                psi: f64,
+            ) -> Option<[f64; 3]> {
                 Some($crate::models::s::pose_rates_of(x, psi))
             }
             fn signal_names(&self) -> &'static [&'static str] {
@@ -210,4 +251,8 @@ impl S {
     }
 }
 
-impl_13_state_model!(S, "S", |m: &S, x, u| m.rhs_with(x, u, |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)));
+impl_13_state_model!(S, "S", |m: &S, x, u| m.rhs_with(
+    x,
+    u,
+    |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)
+));

@@ -65,7 +65,13 @@ impl S1Parts {
         let mass = Matrix4::from_fn(|i, j| m[(idx[i], idx[j])]);
         // Q_delta has + tau (eq. 19).
         let input = Vector4::new(0.0, 0.0, 0.0, 1.0);
-        Ok(Self { x1, mass, force_jacobian, input, tyre_rows })
+        Ok(Self {
+            x1,
+            mass,
+            force_jacobian,
+            input,
+            tyre_rows,
+        })
     }
 
     /// A1 and B1 from the parts.
@@ -74,8 +80,12 @@ impl S1Parts {
     /// [`ModelError::Singular`] if the mass block is singular.
     pub fn assemble(&self) -> Result<(SMatrix<f64, NX1, NX1>, SVector<f64, NX1>)> {
         let lu = self.mass.lu();
-        let mech = lu.solve(&self.force_jacobian).ok_or(ModelError::Singular { what: "S1 lateral mass matrix" })?;
-        let bm = lu.solve(&self.input).ok_or(ModelError::Singular { what: "S1 lateral mass matrix" })?;
+        let mech = lu.solve(&self.force_jacobian).ok_or(ModelError::Singular {
+            what: "S1 lateral mass matrix",
+        })?;
+        let bm = lu.solve(&self.input).ok_or(ModelError::Singular {
+            what: "S1 lateral mass matrix",
+        })?;
         let mut a = SMatrix::<f64, NX1, NX1>::zeros();
         a[(0, 4)] = 1.0; // dphi = phid
         a[(1, 5)] = 1.0; // ddelta = deltad
@@ -98,11 +108,27 @@ impl S1Parts {
 fn lateral<T: Scalar>(p: &Params, x1: f64, z: &[T; NX1]) -> ([T; 4], [T; 2]) {
     let [phi, delta, y1, psid, phid, deltad, yr, yf] = *z;
     let u = T::from(x1);
-    let wv = Vec7::from([u, y1, psid, phid, deltad, T::from(x1 / p.geometry.rr), T::from(x1 / p.geometry.rf)]);
+    let wv = Vec7::from([
+        u,
+        y1,
+        psid,
+        phid,
+        deltad,
+        T::from(x1 / p.geometry.rr),
+        T::from(x1 / p.geometry.rf),
+    ]);
     let geo = Geometry::new(p, phi, delta);
     let zero = T::zero();
     let forces = [zero, zero, yr, yf];
-    let q = mechanics::generalized_forces(p, &geo, delta, deltad, &forces, &[zero, zero], ForceSwitches::default());
+    let q = mechanics::generalized_forces(
+        p,
+        &geo,
+        delta,
+        deltad,
+        &forces,
+        &[zero, zero],
+        ForceSwitches::default(),
+    );
     let (_, f) = mechanics::equations(p, phi, delta, &wv, &q);
     let [x_r, y_r, x_f, y_f] = contact_speeds(p, &geo, &[u, y1, psid, phid, deltad]);
     let (rt, ft) = (&p.rear_tyre, &p.front_tyre);

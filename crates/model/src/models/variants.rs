@@ -15,8 +15,8 @@ use crate::Scalar;
 use crate::error::Result;
 use crate::mechanics::{ForceSwitches, Vec7};
 use crate::params::Params;
-use num_dual::{Dual, DualSVec};
 use nalgebra::{Const, U1};
+use num_dual::{Dual, DualSVec};
 
 /// Model S3: S to first order in delta about 0, roll exact.
 #[derive(Debug, Clone)]
@@ -44,7 +44,9 @@ impl S3 {
     /// # Errors
     /// The parameters do not validate.
     pub fn with_switches(params: Params, switches: ForceSwitches) -> Result<Self> {
-        Ok(Self { s: S::with_switches(params, switches)? })
+        Ok(Self {
+            s: S::with_switches(params, switches)?,
+        })
     }
 
     pub(crate) fn base(&self) -> &S {
@@ -52,10 +54,23 @@ impl S3 {
     }
 
     /// The expanded mechanical right-hand side.
-    pub fn mechanical<T: Scalar>(&self, phi: T, delta: T, wv: &Vec7<T>, forces: &[T; 4], input: &[T; 2]) -> Vec7<T> {
+    pub fn mechanical<T: Scalar>(
+        &self,
+        phi: T,
+        delta: T,
+        wv: &Vec7<T>,
+        forces: &[T; 4],
+        input: &[T; 2],
+    ) -> Vec7<T> {
         let lift = |v: T| Dual::from_re(v);
         let d0 = Dual::from_re(T::zero()).derivative();
-        let out = self.s.mechanical(lift(phi), d0, &wv.map(lift), &forces.map(lift), &input.map(lift));
+        let out = self.s.mechanical(
+            lift(phi),
+            d0,
+            &wv.map(lift),
+            &forces.map(lift),
+            &input.map(lift),
+        );
         out.map(|o| o.re + o.eps * delta)
     }
 }
@@ -74,7 +89,9 @@ impl S2 {
     /// # Errors
     /// The parameters do not validate.
     pub fn with_switches(params: Params, switches: ForceSwitches) -> Result<Self> {
-        Ok(Self { s: S::with_switches(params, switches)? })
+        Ok(Self {
+            s: S::with_switches(params, switches)?,
+        })
     }
 
     pub(crate) fn base(&self) -> &S {
@@ -82,12 +99,21 @@ impl S2 {
     }
 
     /// The expanded mechanical right-hand side.
-    pub fn mechanical<T: Scalar>(&self, phi: T, delta: T, wv: &Vec7<T>, forces: &[T; 4], input: &[T; 2]) -> Vec7<T> {
+    pub fn mechanical<T: Scalar>(
+        &self,
+        phi: T,
+        delta: T,
+        wv: &Vec7<T>,
+        forces: &[T; 4],
+        input: &[T; 2],
+    ) -> Vec7<T> {
         type D<T> = DualSVec<T, 2>;
         let lift = |v: T| D::<T>::from_re(v);
         let p0 = D::<T>::from_re(T::zero()).derivative(0);
         let d0 = D::<T>::from_re(T::zero()).derivative(1);
-        let out = self.s.mechanical(p0, d0, &wv.map(lift), &forces.map(lift), &input.map(lift));
+        let out = self
+            .s
+            .mechanical(p0, d0, &wv.map(lift), &forces.map(lift), &input.map(lift));
         out.map(|o| {
             let e = o.eps.unwrap_generic(Const::<2>, U1);
             o.re + e[0] * phi + e[1] * delta
@@ -95,5 +121,13 @@ impl S2 {
     }
 }
 
-impl_13_state_model!(S3, "S3", |m: &S3, x, u| m.s.rhs_with(x, u, |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)));
-impl_13_state_model!(S2, "S2", |m: &S2, x, u| m.s.rhs_with(x, u, |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)));
+impl_13_state_model!(S3, "S3", |m: &S3, x, u| m.s.rhs_with(
+    x,
+    u,
+    |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)
+));
+impl_13_state_model!(S2, "S2", |m: &S2, x, u| m.s.rhs_with(
+    x,
+    u,
+    |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)
+));
