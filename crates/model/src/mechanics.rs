@@ -325,3 +325,76 @@ pub fn invariants(p: &Params, phi: f64, delta: f64, wv: &Vec7<f64>, pose: [f64; 
         angular_momentum_z: mom[w::R] + x * py - y * px,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wv() -> Vec7<f64> {
+        Vec7::from([21.0, -0.4, 0.3, 0.7, -1.1, 70.0, 69.0])
+    }
+
+    #[test]
+    fn momentum_is_mass_matrix_times_w_and_m_is_spd() {
+        let p = Params::default();
+        for (phi, delta) in [(0.0, 0.0), (-0.7, 0.05), (1.2, -0.6)] {
+            let geo = Geometry::new(&p, phi, delta);
+            let m = mass_matrix(&p, &geo);
+            let diff = (m * wv() - momentum(&p, &geo, &wv())).norm();
+            assert!(diff < 1e-10 * (m * wv()).norm(), "{diff}");
+            assert!((m - m.transpose()).norm() < 1e-12);
+            let eig = m.symmetric_eigenvalues();
+            assert!(
+                eig.min() > 0.0,
+                "M not positive definite at ({phi}, {delta}): {eig}"
+            );
+            let x = solve_spd(&m, &wv());
+            assert!((m * x - wv()).norm() < 1e-9 * wv().norm());
+        }
+    }
+
+    #[test]
+    fn rear_kinetic_energy_is_the_papers_eq_12_with_the_half_restored() {
+        // Only the rear frame: the front masses and inertias set to zero.
+        let mut p = Params::default();
+        p.mass.mf = 0.0;
+        p.mass.ifx = 0.0;
+        p.mass.ify = 0.0;
+        p.mass.ifz = 0.0;
+        p.mass.ify_wheel = 0.0;
+        let (phi, delta): (f64, f64) = (0.4, 0.1);
+        let w = wv();
+        let geo = Geometry::new(&p, phi, delta);
+        let t = 0.5 * w.dot(&(mass_matrix(&p, &geo) * w));
+        let m = &p.mass;
+        let h = p.geometry.h;
+        let (s, c) = phi.sin_cos();
+        let (x1, y1, psid, phid, thrd) = (w[0], w[1], w[2], w[3], w[5]);
+        // eq. (12), dots restored, 1/2 on the Irz term, spin positive forward.
+        let paper = 0.5
+            * m.mr
+            * ((x1 - h * s * psid).powi(2) + (y1 + h * c * phid).powi(2) + (h * s * phid).powi(2))
+            + 0.5 * m.irx * phid.powi(2)
+            + 0.5 * m.iry * (s * psid).powi(2)
+            + 0.5 * m.irz * (c * psid).powi(2)
+            - m.crxz * c * phid * psid
+            + m.iry_wheel * (0.5 * thrd * thrd - s * psid * thrd);
+        assert!((t - paper).abs() < 1e-9 * paper.abs(), "{t} vs {paper}");
+    }
+
+    #[test]
+    fn potential_is_eq_16_with_the_typo_fixed() {
+        let p = Params::default();
+        let (phi, delta): (f64, f64) = (0.3, -0.2);
+        let v = potential(&p, &Geometry::new(&p, phi, delta));
+        let g = &p.geometry;
+        let (se, ce) = g.eps.sin_cos();
+        let paper = p.mass.mr * p.loads.g * g.h * phi.cos()
+            + p.mass.mf
+                * p.loads.g
+                * (g.a * se * phi.cos() - g.e * phi.sin() * delta.sin()
+                    + g.e * se * delta.cos() * phi.cos()
+                    + g.f * ce * phi.cos());
+        assert!((v - paper).abs() < 1e-9 * paper.abs());
+    }
+}

@@ -286,35 +286,29 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
-/// Dense output over one step: `y(t0 + theta h)` for theta in [0, 1].
-enum Dense {
-    /// DOPRI5's 4th-order continuous extension.
-    Dp { r: [Vec<f64>; 5] },
-    /// Cubic Hermite from the end values and slopes (RK4).
-    Hermite {
-        y0: Vec<f64>,
-        y1: Vec<f64>,
-        f0: Vec<f64>,
-        f1: Vec<f64>,
-        h: f64,
-    },
+/// Dense output over one step: `y(t0 + theta h)` for theta in [0, 1]. The buffers
+/// are allocated once per run and refilled each step.
+struct Dense {
+    /// DOPRI5's 4th-order continuous extension (`r` = rcont1..5) or, for RK4, a cubic
+    /// Hermite from the end values and slopes (`r` = y0, y1, f0, f1).
+    hermite: bool,
+    h: f64,
+    r: [Vec<f64>; 5],
 }
 
 impl Dense {
     fn component(&self, i: usize, th: f64) -> f64 {
-        match self {
-            Dense::Dp { r } => {
-                let th1 = 1.0 - th;
-                r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
-            }
-            Dense::Hermite { y0, y1, f0, f1, h } => {
-                let (t2, t3) = (th * th, th * th * th);
-                let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-                let h10 = t3 - 2.0 * t2 + th;
-                let h01 = -2.0 * t3 + 3.0 * t2;
-                let h11 = t3 - t2;
-                h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
-            }
+        let r = &self.r;
+        if self.hermite {
+            let (t2, t3) = (th * th, th * th * th);
+            let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
+            let h10 = t3 - 2.0 * t2 + th;
+            let h01 = -2.0 * t3 + 3.0 * t2;
+            let h11 = t3 - t2;
+            h00 * r[0][i] + h10 * self.h * r[2][i] + h01 * r[1][i] + h11 * self.h * r[3][i]
+        } else {
+            let th1 = 1.0 - th;
+            r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
         }
     }
 
@@ -527,6 +521,13 @@ where
         Integrator::Rk4 { h } => (h, true),
     };
     let mut steps = 0usize;
+    let mut dense = Dense {
+        hermite: fixed,
+        h,
+        r: std::array::from_fn(|_| vec![0.0; n]),
+    };
+    let mut g_new = vec![0.0; events.len()];
+    let mut hits: Vec<(f64, usize)> = Vec::with_capacity(events.len());
 
     while t < t_end {
         steps += 1;
@@ -541,11 +542,10 @@ where
         if last {
             h = t_end - t;
         }
-        let dense;
         let t_new;
         if fixed {
             // RK4
-            let k1 = f0.clone();
+            let k1 = &f0;
             for i in 0..n {
                 ytmp[i] = y[i] + 0.5 * h * k1[i];
             }
@@ -566,13 +566,12 @@ where
                 return Err(e);
             }
             sys.rhs(t_new, &ynew, &mut k[4]);
-            dense = Dense::Hermite {
-                y0: y.clone(),
-                y1: ynew.clone(),
-                f0: k1,
-                f1: k[4].clone(),
-                h,
-            };
+            dense.hermite = true;
+            dense.h = h;
+            dense.r[0].copy_from_slice(&y);
+            dense.r[1].copy_from_slice(&ynew);
+            dense.r[2].copy_from_slice(&f0);
+            dense.r[3].copy_from_slice(&k[4]);
             traj.stats.accepted += 1;
         } else {
             let Integrator::Dopri5 { rtol, atol, h_max } = settings.integrator else {
@@ -645,7 +644,9 @@ where
             }
             traj.stats.accepted += 1;
             t_new = if last { t_end } else { t + h };
-            let mut r: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; n]);
+            dense.hermite = false;
+            dense.h = h;
+            let r = &mut dense.r;
             for i in 0..n {
                 let dy = ynew[i] - y[i];
                 let bspl = h * k[0][i] - dy;
@@ -661,7 +662,6 @@ where
                         + D6 * k[5][i]
                         + D7 * k[6][i]);
             }
-            dense = Dense::Dp { r };
             // next step size
             let fac = if err == 0.0 {
                 5.0
@@ -674,11 +674,10 @@ where
 
         // Events in this step: the earliest upward crossing.
         let mut first: Option<(f64, usize)> = None;
-        let g_new: Vec<f64> = events
-            .iter()
-            .map(|e| event_value(e.signal, &ynew) - e.level)
-            .collect();
-        let mut hits: Vec<(f64, usize)> = Vec::new();
+        for (g, e) in g_new.iter_mut().zip(&events) {
+            *g = event_value(e.signal, &ynew) - e.level;
+        }
+        hits.clear();
         for (j, e) in events.iter().enumerate() {
             if g_prev[j] < 0.0 && g_new[j] >= 0.0 {
                 let idx = event_index(e.signal);
@@ -751,7 +750,7 @@ where
             return Err(e);
         }
         y.copy_from_slice(&ynew);
-        g_prev = g_new;
+        g_prev.copy_from_slice(&g_new);
         t = t_new;
         if fixed {
             f0.copy_from_slice(&k[4]);
