@@ -20,6 +20,21 @@
 //! Conventions: SAE axes (x forward, y right, z down), SI units, radians. Vertical
 //! loads are negative numbers. See [`state`] for the layouts.
 //!
+//! ```
+//! use motodyn_model::{Model, Params, S, state::*};
+//! use nalgebra::SVector;
+//! let s = S::new(Params::default())?;
+//! // Straight running at 30 m/s, wheels rolling, 0.05 rad of roll.
+//! let mut x = SVector::<f64, NX>::zeros();
+//! x[PHI] = 0.05;
+//! x[X1] = 30.0;
+//! x[THRD] = 30.0 / 0.3048;
+//! x[THFD] = 30.0 / 0.3048;
+//! let dx = s.rhs(&x, &SVector::<f64, NU>::zeros());
+//! assert!(dx[PHID] > 0.0); // leaning right, it falls further right
+//! # Ok::<(), motodyn_model::ModelError>(())
+//! ```
+//!
 //! Errors: bad input returns [`ModelError`] naming what and where; a panic is a bug.
 //! A fall is an [`simulate::Outcome`], not an error.
 #![warn(missing_docs)]
