@@ -103,6 +103,13 @@ fn non_positive_lengths_radii_and_stiffnesses_are_rejected() {
         let (field, ..) = invalid(key, "0.0");
         assert_eq!(field, format!("magic_formula.{key}"));
     }
+    for key in ["ex", "ey"] {
+        let (field, _, rule) = invalid(key, "1.5");
+        assert_eq!(field, format!("magic_formula.{key}"));
+        assert!(rule.contains("<= 1"));
+    }
+    let (field, ..) = invalid("g", "0.0");
+    assert_eq!(field, "loads.g");
     let (field, ..) = invalid("damper", "-1.0");
     assert_eq!(field, "steering.damper");
     let (field, ..) = invalid("zr", "10.0");
