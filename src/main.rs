@@ -310,10 +310,10 @@ fn write_csv<M: Model<A, B>, const A: usize, const B: usize>(
     tr: &Trajectory<A, B>,
     out: &Path,
 ) -> Result<()> {
-    if let Some(dir) = out.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        }
+    if let Some(dir) = out.parent()
+        && !dir.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let mut w =
         csv::Writer::from_path(out).with_context(|| format!("writing {}", out.display()))?;

@@ -223,7 +223,7 @@ pub fn equations_at<T: Scalar>(
     let pd = momentum(p, &geo_d, &wv.map(D::<T>::from_re));
     let vd = potential(p, &geo_d);
     let split = |x: &D<T>| -> (T, T, T) {
-        let e = x.eps.clone().unwrap_generic(Const::<2>, U1);
+        let e = x.eps.unwrap_generic(Const::<2>, U1);
         (x.re, e[0], e[1])
     };
     let mut mom = Vec7::<T>::zeros();
@@ -281,7 +281,7 @@ pub fn solve_spd<T: Scalar, const N: usize>(
         }
     }
     for i in 0..N {
-        y[i] = y[i] / d[i];
+        y[i] /= d[i];
     }
     for i in (0..N).rev() {
         for k in (i + 1)..N {

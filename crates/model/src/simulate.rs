@@ -129,10 +129,10 @@ impl Settings {
                 }
             }
         }
-        if let Some(a) = self.fall_angle {
-            if !(a.is_finite() && a > 0.0) {
-                return bad("fall_angle", a, "must be finite and positive (rad)");
-            }
+        if let Some(a) = self.fall_angle
+            && !(a.is_finite() && a > 0.0)
+        {
+            return bad("fall_angle", a, "must be finite and positive (rad)");
         }
         Ok(())
     }
@@ -615,7 +615,7 @@ where
                         + E7 * k[6][i]);
                 let sc = atol + rtol * y[i].abs().max(ynew[i].abs());
                 let r = (e / sc).powi(2);
-                if !(r <= worst.1) {
+                if r.is_nan() || r > worst.1 {
                     worst = (i, r);
                 }
                 err += r;

@@ -109,13 +109,13 @@ pub fn jacobians<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     let ud = u.map(DualSVec64::<NX>::from_re);
     let fx = model.rhs(&xd, &ud);
     let a = nalgebra::SMatrix::<f64, NX, NX>::from_fn(|i, j| {
-        fx[i].eps.clone().unwrap_generic(Const::<NX>, U1)[j]
+        fx[i].eps.unwrap_generic(Const::<NX>, U1)[j]
     });
     let xu = x.map(DualSVec64::<NU>::from_re);
     let ud = SVector::<DualSVec64<NU>, NU>::from_fn(|i, _| DualSVec64::from_re(u[i]).derivative(i));
     let fu = model.rhs(&xu, &ud);
     let b = nalgebra::SMatrix::<f64, NX, NU>::from_fn(|i, j| {
-        fu[i].eps.clone().unwrap_generic(Const::<NU>, U1)[j]
+        fu[i].eps.unwrap_generic(Const::<NU>, U1)[j]
     });
     (a, b)
 }

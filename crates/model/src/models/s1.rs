@@ -52,12 +52,12 @@ impl S1Parts {
         let (f_lat, tyre) = lateral(params, x1, &z);
         let eps = |d: &D| d.eps.unwrap_generic(Const::<NX1>, U1);
         let mut force_jacobian = SMatrix::<f64, 4, NX1>::zeros();
-        for r in 0..4 {
-            force_jacobian.set_row(r, &eps(&f_lat[r]).transpose());
+        for (r, f) in f_lat.iter().enumerate() {
+            force_jacobian.set_row(r, &eps(f).transpose());
         }
         let mut tyre_rows = SMatrix::<f64, 2, NX1>::zeros();
-        for r in 0..2 {
-            tyre_rows.set_row(r, &eps(&tyre[r]).transpose());
+        for (r, t) in tyre.iter().enumerate() {
+            tyre_rows.set_row(r, &eps(t).transpose());
         }
         let geo = Geometry::new(params, 0.0, 0.0);
         let m = mechanics::mass_matrix(params, &geo);
