@@ -96,9 +96,10 @@ fn free_motion_conserves_energy_and_momenta() {
 }
 
 #[test]
-fn a_damper_dissipates_energy() {
-    // The same motion with the steering damper on: T + V must fall, by the damper's
-    // work, which shows the conservation test is sensitive to non-conservative terms.
+fn the_damper_dissipates_exactly_its_power() {
+    // The same free motion with the steering damper on: dE/dt = -K deltad^2, so the
+    // loss of T + V equals the integral of K deltad^2 (trapezoid on a 1 ms grid).
+    // This shows the energy test is sensitive to a non-conservative term.
     let p = Params::default();
     let model = S::with_switches(
         p.clone(),
@@ -121,7 +122,7 @@ fn a_damper_dissipates_energy() {
             h_max: 0.01,
         },
         t_end: 0.5,
-        output_dt: 0.05,
+        output_dt: 0.001,
         fall_angle: None,
         ..Settings::default()
     };
@@ -135,8 +136,17 @@ fn a_damper_dissipates_energy() {
     .unwrap();
     let (e0, _, _) = quantities(&p, &x0, [0.0; 3]);
     let (e1, _, _) = quantities(&p, traj.x.last().unwrap(), *traj.pose.last().unwrap());
+    let k = p.steering.damper;
+    let work: f64 = traj
+        .t
+        .windows(2)
+        .zip(traj.x.windows(2))
+        .map(|(t, x)| 0.5 * (t[1] - t[0]) * k * (x[0][DELTAD].powi(2) + x[1][DELTAD].powi(2)))
+        .sum();
+    assert!(work > 1.0, "the damper did almost nothing: {work} J");
     assert!(
-        e0 - e1 > 1e-3 * e0.abs().max(1.0) * 1e-3,
-        "energy did not fall: {e0} -> {e1}"
+        ((e0 - e1) - work).abs() < 1e-3 * work,
+        "energy loss {} J vs damper work {work} J",
+        e0 - e1
     );
 }
