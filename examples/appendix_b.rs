@@ -6,35 +6,16 @@
 
 use anyhow::Result;
 use motodyn_model::models::S1Parts;
+use motodyn_model::reference::AppendixB;
 use motodyn_model::{Params, S1};
 
 fn run() -> Result<()> {
-    let text = include_str!("../crates/model/tests/data/bonci2017_appendixB.json");
-    let v: serde_json::Value = serde_json::from_str(text)?;
-    let mat = |k: &str| -> Vec<Vec<f64>> {
-        v[k].as_array()
-            .unwrap()
-            .iter()
-            .map(|r| {
-                r.as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|x| x.as_f64().unwrap())
-                    .collect()
-            })
-            .collect()
-    };
-    let (c0, c1) = (mat("A1_c0"), mat("A1_c1"));
-    let b1: Vec<f64> = v["B1"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let paper = AppendixB::paper();
     let p = Params::default();
     let s1 = S1::new(&p, 20.0)?;
     let rel = |o: f64, r: f64| (o - r).abs() / r.abs();
-    let b = b1
+    let b = paper
+        .b1
         .iter()
         .enumerate()
         .filter(|(_, r)| r.abs() >= 1e-3)
@@ -53,7 +34,7 @@ fn run() -> Result<()> {
         let (mut t, mut m) = (0.0f64, 0.0f64);
         for i in 2..8 {
             for j in 0..8 {
-                let r = c0[i][j] + c1[i][j] * x1;
+                let r = paper.a1(i, j, x1);
                 if r.abs() < 1e-3 {
                     continue;
                 }

@@ -44,6 +44,7 @@ pub mod kinematics;
 pub mod mechanics;
 pub mod models;
 pub mod params;
+pub mod reference;
 pub mod simulate;
 mod small;
 pub mod state;

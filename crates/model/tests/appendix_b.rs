@@ -1,5 +1,5 @@
 //! Reference values: the paper's Appendix B (Bonci et al. 2017), transcribed in
-//! `tests/data/bonci2017_appendixB.json` (from motodyn's shared/data). A1(x1) =
+//! `data/bonci2017_appendixB.json` (`motodyn_model::reference`) (from motodyn's shared/data). A1(x1) =
 //! c0 + c1 x1, state order [phi, delta, y1, psid, phid, deltad, Yr, Yf].
 //!
 //! MODEL.md section 7: B1 and A1 rows 7-8 are reproduced by the correct model; rows
@@ -7,41 +7,12 @@
 //! paper. That change is made here, in this test alone.
 
 use motodyn_model::models::S1Parts;
+use motodyn_model::reference::AppendixB;
 use motodyn_model::{Params, S1};
-use serde_json::Value;
-
-fn reference() -> (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<f64>) {
-    let text = include_str!("data/bonci2017_appendixB.json");
-    let v: Value = serde_json::from_str(text).unwrap();
-    let mat = |k: &str| -> Vec<Vec<f64>> {
-        v[k].as_array()
-            .unwrap()
-            .iter()
-            .map(|r| {
-                r.as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|x| x.as_f64().unwrap())
-                    .collect()
-            })
-            .collect()
-    };
-    let b1 = v["B1"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
-    (mat("A1_c0"), mat("A1_c1"), b1)
-}
-
-fn paper_a1(c0: &[Vec<f64>], c1: &[Vec<f64>], i: usize, j: usize, x1: f64) -> f64 {
-    c0[i][j] + c1[i][j] * x1
-}
 
 #[test]
 fn b1_matches_appendix_to_1e3_relative() {
-    let (_, _, b1) = reference();
+    let b1 = AppendixB::paper().b1;
     let s1 = S1::new(&Params::default(), 20.0).unwrap();
     for (i, &bp) in b1.iter().enumerate() {
         let ours = s1.b1()[i];
@@ -59,12 +30,12 @@ fn b1_matches_appendix_to_1e3_relative() {
 
 #[test]
 fn a1_tyre_rows_match_appendix_to_1e3() {
-    let (c0, c1, _) = reference();
+    let paper = AppendixB::paper();
     for x1 in [10.0, 20.0, 40.0] {
         let s1 = S1::new(&Params::default(), x1).unwrap();
         for i in 6..8 {
             for j in 0..8 {
-                let p = paper_a1(&c0, &c1, i, j, x1);
+                let p = paper.a1(i, j, x1);
                 let o = s1.a1()[(i, j)];
                 if p.abs() >= 1e-3 {
                     let rel = (o - p).abs() / p.abs();
@@ -85,7 +56,7 @@ fn a1_tyre_rows_match_appendix_to_1e3() {
 
 #[test]
 fn a1_mechanical_rows_match_appendix_with_the_papers_mass_slip() {
-    let (c0, c1, _) = reference();
+    let paper = AppendixB::paper();
     for x1 in [10.0, 20.0, 40.0] {
         let mut parts = S1Parts::new(&Params::default(), x1).unwrap();
         // The paper's slip: the (y1, y1) entry Mr + Mf of the mass matrix dropped.
@@ -93,7 +64,7 @@ fn a1_mechanical_rows_match_appendix_with_the_papers_mass_slip() {
         let (a, _) = parts.assemble().unwrap();
         for i in 2..6 {
             for j in 0..8 {
-                let p = paper_a1(&c0, &c1, i, j, x1);
+                let p = paper.a1(i, j, x1);
                 if p.abs() >= 1e-3 {
                     let o = a[(i, j)];
                     let rel = (o - p).abs() / p.abs();
