@@ -3,7 +3,9 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
+use motodyn::lowside;
 use motodyn_model::models::AnyModel;
+use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, Integrator, Outcome, Settings, Trajectory, simulate};
 use motodyn_model::state::{self, NU, NX, NX1};
 use motodyn_model::{Model, ModelKind, Params};
@@ -86,6 +88,19 @@ enum Command {
         #[arg(long, default_value_t = 89.0)]
         fall_deg: f64,
         /// Output CSV file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The lowside scenario (SCENARIOS.md): trim, rider, brake, fall, for each model;
+    /// CSVs, summary.json and the plots of the paper's Figs. 10-16 into a directory.
+    Lowside {
+        /// Scenario file (TOML); the shipped reference lowside if absent.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Models to run, comma separated (s, s3, s2); the scenario's list if absent.
+        #[arg(long, value_delimiter = ',')]
+        models: Option<Vec<String>>,
+        /// Output directory.
         #[arg(long)]
         out: PathBuf,
     },
@@ -256,6 +271,39 @@ fn run(cli: Cli) -> Result<()> {
             println!("{summary}; wrote {}", out.display());
             Ok(())
         }
+        Command::Lowside {
+            scenario,
+            models,
+            out,
+        } => {
+            let mut scn = match &scenario {
+                Some(f) => Scenario::load(f)?,
+                None => Scenario::reference(),
+            };
+            if let Some(list) = models {
+                scn.models = list
+                    .iter()
+                    .map(|m| m.trim().parse::<ModelKind>())
+                    .collect::<std::result::Result<_, _>>()?;
+                scn.validate()?;
+            }
+            println!("{}: {}", scn.name, scn.description);
+            let result = lowside::run(&scn, |r| {
+                println!(
+                    "  {:<2} trim residual {:.1e}, {} steps: {}",
+                    r.summary.model,
+                    r.trim.residual,
+                    r.traj.stats.accepted,
+                    r.summary
+                        .fall_time_s
+                        .map_or_else(|| "no fall".to_string(), |t| format!("fell at {t:.4} s"))
+                );
+            })?;
+            let files = lowside::write_outputs(&result, &out)?;
+            println!("\n{}", result.table());
+            println!("wrote {} files into {}", files.len(), out.display());
+            Ok(())
+        }
     }
 }
 
@@ -310,60 +358,6 @@ fn write_csv<M: Model<A, B>, const A: usize, const B: usize>(
     tr: &Trajectory<A, B>,
     out: &Path,
 ) -> Result<()> {
-    if let Some(dir) = out.parent()
-        && !dir.as_os_str().is_empty()
-    {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let mut w =
-        csv::Writer::from_path(out).with_context(|| format!("writing {}", out.display()))?;
-    let mut header = vec!["t [s]".to_string()];
-    header.extend(
-        m.state_names()
-            .iter()
-            .zip(m.state_units())
-            .map(|(n, u)| format!("{n} [{u}]")),
-    );
-    let has_pose = !tr.pose.is_empty();
-    if has_pose {
-        header.extend(
-            state::POSE_NAMES
-                .iter()
-                .zip(state::POSE_UNITS)
-                .map(|(n, u)| format!("{n} [{u}]")),
-        );
-    }
-    header.extend(
-        m.input_names()
-            .iter()
-            .zip(m.input_units())
-            .map(|(n, u)| format!("{n} [{u}]")),
-    );
-    let sig_units = |n: &str| {
-        if n.starts_with("lambda") || n.starts_with("sigma") || n.starts_with("util") {
-            "-"
-        } else if n.starts_with("x_contact") {
-            "m/s"
-        } else {
-            "rad"
-        }
-    };
-    header.extend(
-        m.signal_names()
-            .iter()
-            .map(|n| format!("{n} [{}]", sig_units(n))),
-    );
-    w.write_record(&header)?;
-    for k in 0..tr.t.len() {
-        let mut row: Vec<String> = vec![tr.t[k].to_string()];
-        row.extend(tr.x[k].iter().map(|v| v.to_string()));
-        if has_pose {
-            row.extend(tr.pose[k].iter().map(|v| v.to_string()));
-        }
-        row.extend(tr.u[k].iter().map(|v| v.to_string()));
-        row.extend(m.signals(&tr.x[k], &tr.u[k]).iter().map(|v| v.to_string()));
-        w.write_record(&row)?;
-    }
-    w.flush()?;
+    motodyn_analysis::table::Table::from_trajectory(m, tr).write_csv(out)?;
     Ok(())
 }

@@ -87,6 +87,34 @@ pub enum ModelError {
         /// The rule it breaks.
         rule: &'static str,
     },
+    /// A scenario file could not be read.
+    #[error("cannot read scenario file {path}: {source}")]
+    ScenarioIo {
+        /// File path.
+        path: String,
+        /// Underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A scenario file is not valid TOML for [`crate::scenario::Scenario`] (typo,
+    /// unknown key, missing key, wrong type); the message names the key and the line.
+    #[error("scenario file {path}: {message}")]
+    ScenarioParse {
+        /// File path (or `<string>`).
+        path: String,
+        /// What the TOML parser said.
+        message: String,
+    },
+    /// A scenario value breaks a rule.
+    #[error("scenario `{field}` = {value}: {rule}")]
+    InvalidScenario {
+        /// Dotted path of the field, e.g. `brake.times`.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The rule it breaks.
+        rule: &'static str,
+    },
     /// A matrix that must be invertible is not.
     #[error("{what} is singular")]
     Singular {

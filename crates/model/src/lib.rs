@@ -10,6 +10,7 @@
 //!   rotations, `T`, `V`, `Q`, and `M wdot = F` from them (Lagrange's equations in
 //!   quasi-coordinates for x1, y1, psid);
 //! - [`models`]: S, S3, S2 (13 states) and S1 (8 states) behind one [`Model`] trait;
+//! - [`scenario`]: the lowside scenario file, the rider, brake and steering lock;
 //! - [`simulate`]: adaptive Dormand-Prince 5(4) and fixed-step RK4, events, inputs as
 //!   functions of time and state.
 //!
@@ -45,13 +46,14 @@ pub mod mechanics;
 pub mod models;
 pub mod params;
 pub mod reference;
+pub mod scenario;
 pub mod simulate;
 mod small;
 pub mod state;
 pub mod tyre;
 
 pub use error::{ModelError, Result};
-pub use models::{AnyModel, Model, ModelKind, S, S1, S2, S3};
+pub use models::{AnyModel, Bike, Model, ModelKind, S, S1, S2, S3};
 pub use params::Params;
 
 /// The scalar the model code is generic over: `f64` or a (nested) dual number.

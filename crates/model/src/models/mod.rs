@@ -93,6 +93,14 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
     }
 }
 
+/// The 13-state motorcycles S, S3, S2: a [`Model`] with the full model S underneath
+/// (parameters, tyres, exact tyre kinematics; S3 and S2 differ from S only in the
+/// mechanical right-hand side).
+pub trait Bike: Model<{ crate::state::NX }, { crate::state::NU }> {
+    /// The full model this one is built on (itself for S).
+    fn bike(&self) -> &S;
+}
+
 /// Exact Jacobians `A = df/dx`, `B = df/du` of a model at `(x, u)` by forward-mode
 /// automatic differentiation through its generic right-hand side.
 pub fn jacobians<M: Model<NX, NU>, const NX: usize, const NU: usize>(

@@ -164,6 +164,17 @@ impl S {
         ])
     }
 
+    /// Spin rates `[thrd, thfd]` at which both wheels roll without slip (lambda = 0)
+    /// at the velocities of `x`: `x_w / R` with the contact's forward speed `x_w`.
+    /// The spins and tyre forces in `x` are not used.
+    pub fn rolling_spins<T: Scalar>(&self, x: &SVector<T, NX>) -> [T; 2] {
+        let p = &self.params;
+        let geo = Geometry::new(p, x[PHI], x[DELTA]);
+        let w5 = [x[X1], x[Y1], x[PSID], x[PHID], x[DELTAD]];
+        let [x_r, _, x_f, _] = contact_speeds(p, &geo, &w5);
+        [x_r * (1.0 / p.geometry.rr), x_f * (1.0 / p.geometry.rf)]
+    }
+
     pub(crate) fn signals_of(&self, x: &SVector<f64, NX>) -> Vec<f64> {
         let ty = self.tyres(x);
         let (sxr, syr) = ty.rear.theoretical();
@@ -239,6 +250,11 @@ macro_rules! impl_13_state_model {
                 _u: &nalgebra::SVector<f64, { $crate::state::NU }>,
             ) -> Vec<f64> {
                 self.base().signals_of(x)
+            }
+        }
+        impl $crate::models::Bike for $ty {
+            fn bike(&self) -> &$crate::models::S {
+                self.base()
             }
         }
     };

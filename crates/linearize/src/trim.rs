@@ -1,0 +1,442 @@
+//! The quasi-steady turn (SCENARIOS.md, "Reference lowside").
+//!
+//! At a fixed forward speed `x1` and roll `phi`, find the six unknowns
+//! `z = [delta, y1, psid, tau, Yr, Yf]` such that
+//!
+//! - `d(y1)/dt = d(psid)/dt = d(phid)/dt = d(deltad)/dt = 0`,
+//! - the tyre forces are relaxed: `Yr = Y'r`, `Yf = Y'f` (`d(Yr)/dt = d(Yf)/dt = 0`),
+//!
+//! with `phid = deltad = 0`, both wheels rolling without slip (`thd = x_w / R`,
+//! so `lambda = 0`), `Xr = Xf = 0` and `Trw = 0`. `x1` is not held: in the turn
+//! `Yf sin(gamma)` acts along x1 and the speed decays slowly, which is why this is a
+//! quasi-steady state rather than an equilibrium.
+//!
+//! The residual is `[d(y1)/dt, d(psid)/dt, d(phid)/dt, d(deltad)/dt, Y'r - Yr,
+//! Y'f - Yf]` in SI units (m/s^2, rad/s^2, rad/s^2, rad/s^2, N, N); the tyre rows are
+//! the model's own `d(Y)/dt` times `relax_y / x1`, so every row sits at its rounding
+//! floor (about 1e-12) at the solution and a tolerance of 1e-9 is meaningful for all.
+//!
+//! Newton's method with the exact 6x6 Jacobian (forward-mode AD through the model's
+//! generic right-hand side, `DualSVec64<6>`) and a backtracking line search on a
+//! scaled residual norm. The first guess is the kinematic turn (`psid = g tan(phi) /
+//! x1`, `delta` from the wheelbase, the lateral force split by the static loads). If
+//! Newton does not converge from it, the trim is continued in roll from straight
+//! running (where `z = 0` is exact) with a secant predictor and step halving; when the
+//! step falls below [`TrimOptions::min_roll_step`] the turn is reported as not
+//! existing, with the largest roll reached ([`LinearizeError::NoSuchTurn`]).
+
+use crate::error::{LinearizeError, Result};
+use motodyn_model::Bike;
+use motodyn_model::Scalar;
+use motodyn_model::state::*;
+use nalgebra::{Const, SMatrix, SVector, U1};
+use num_dual::DualSVec64;
+
+/// Names of the trim unknowns, in order.
+pub const UNKNOWNS: [&str; 6] = ["delta", "y1", "psid", "tau", "Yr", "Yf"];
+/// Names of the trim residuals, in order.
+pub const RESIDUALS: [&str; 6] = [
+    "d(y1)/dt",
+    "d(psid)/dt",
+    "d(phid)/dt",
+    "d(deltad)/dt",
+    "Y'r - Yr",
+    "Y'f - Yf",
+];
+
+/// Options of the trim solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrimOptions {
+    /// Convergence: largest |residual| (SI units, see the module docs).
+    pub tol: f64,
+    /// Newton iterations per solve.
+    pub max_iter: usize,
+    /// First roll step of the continuation (rad).
+    pub roll_step: f64,
+    /// Smallest roll step before the turn is declared not to exist (rad).
+    pub min_roll_step: f64,
+}
+
+impl Default for TrimOptions {
+    fn default() -> Self {
+        Self {
+            tol: 1e-9,
+            max_iter: 40,
+            roll_step: 5f64.to_radians(),
+            min_roll_step: 1e-4,
+        }
+    }
+}
+
+/// A steady turn of one model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TurnTrim {
+    /// Model name.
+    pub model: &'static str,
+    /// Forward speed x1 (m/s).
+    pub speed: f64,
+    /// Roll phi (rad).
+    pub roll: f64,
+    /// Steering angle (rad).
+    pub delta: f64,
+    /// Lateral speed of A (m/s).
+    pub y1: f64,
+    /// Yaw rate (rad/s).
+    pub psid: f64,
+    /// Steering torque (N m).
+    pub tau: f64,
+    /// Rear lateral force (N).
+    pub yr: f64,
+    /// Front lateral force (N).
+    pub yf: f64,
+    /// The full state.
+    pub x: SVector<f64, NX>,
+    /// The inputs `[tau, 0]`.
+    pub u: SVector<f64, NU>,
+    /// Largest |residual| at the solution.
+    pub residual: f64,
+    /// Newton iterations of the last solve.
+    pub iterations: usize,
+}
+
+impl TurnTrim {
+    /// Turn radius of A's path, `x1 / psid` (m, signed: < 0 for a left turn).
+    pub fn radius(&self) -> f64 {
+        self.speed / self.psid
+    }
+}
+
+/// The state and input of a turn at `(speed, roll)` with unknowns `z`, on any scalar.
+pub fn turn_state<T: Scalar, B: Bike>(
+    bike: &B,
+    speed: f64,
+    roll: f64,
+    z: &[T; 6],
+) -> (SVector<T, NX>, SVector<T, NU>) {
+    let mut x = SVector::<T, NX>::zeros();
+    x[PHI] = T::from(roll);
+    x[DELTA] = z[0];
+    x[X1] = T::from(speed);
+    x[Y1] = z[1];
+    x[PSID] = z[2];
+    x[YR] = z[4];
+    x[YF] = z[5];
+    let [thr, thf] = bike.bike().rolling_spins(&x);
+    x[THRD] = thr;
+    x[THFD] = thf;
+    let mut u = SVector::<T, NU>::zeros();
+    u[TAU] = z[3];
+    (x, u)
+}
+
+/// The residual of the turn conditions (module docs) at unknowns `z`.
+pub fn residual<T: Scalar, B: Bike>(bike: &B, speed: f64, roll: f64, z: &[T; 6]) -> [T; 6] {
+    let (x, u) = turn_state(bike, speed, roll, z);
+    let dx = bike.rhs(&x, &u);
+    let p = bike.bike().params();
+    [
+        dx[Y1],
+        dx[PSID],
+        dx[PHID],
+        dx[DELTAD],
+        dx[YR] * (p.rear_tyre.relax_y / speed),
+        dx[YF] * (p.front_tyre.relax_y / speed),
+    ]
+}
+
+/// Residual and its exact Jacobian by forward-mode AD.
+fn residual_jacobian<B: Bike>(
+    bike: &B,
+    speed: f64,
+    roll: f64,
+    z: &[f64; 6],
+) -> ([f64; 6], SMatrix<f64, 6, 6>) {
+    let zd: [DualSVec64<6>; 6] =
+        std::array::from_fn(|i| DualSVec64::<6>::from_re(z[i]).derivative(i));
+    let r = residual(bike, speed, roll, &zd);
+    let mut jac = SMatrix::<f64, 6, 6>::zeros();
+    for (i, ri) in r.iter().enumerate() {
+        let e = ri.eps.unwrap_generic(Const::<6>, U1);
+        for j in 0..6 {
+            jac[(i, j)] = e[j];
+        }
+    }
+    (r.map(|v| v.re), jac)
+}
+
+/// Typical sizes of the unknowns and residuals, for the line search and for naming
+/// the unknown that moved most.
+struct Scales {
+    z: [f64; 6],
+    r: [f64; 6],
+}
+
+impl Scales {
+    fn new<B: Bike>(bike: &B, speed: f64) -> Self {
+        let p = bike.bike().params();
+        let w = p.loads.zr.abs() + p.loads.zf.abs();
+        Self {
+            z: [0.01, 0.1, 0.1 * speed.abs().max(1.0).recip(), 10.0, w, w],
+            r: [1.0, 1.0, 1.0, 1.0, w, w],
+        }
+    }
+
+    fn merit(&self, r: &[f64; 6]) -> f64 {
+        r.iter()
+            .zip(self.r.iter())
+            .map(|(v, s)| (v / s) * (v / s))
+            .sum()
+    }
+}
+
+fn max_abs(r: &[f64; 6]) -> (f64, usize) {
+    let mut worst = (0.0, 0);
+    for (i, v) in r.iter().enumerate() {
+        let a = if v.is_finite() {
+            v.abs()
+        } else {
+            f64::INFINITY
+        };
+        if a >= worst.0 {
+            worst = (a, i);
+        }
+    }
+    worst
+}
+
+/// Result of one Newton solve.
+struct Solve {
+    z: [f64; 6],
+    residual: f64,
+    iterations: usize,
+}
+
+/// Why one Newton solve stopped.
+struct Failure {
+    residual: f64,
+    residual_index: usize,
+    unknown_index: usize,
+    iterations: usize,
+}
+
+fn newton<B: Bike>(
+    bike: &B,
+    speed: f64,
+    roll: f64,
+    z0: [f64; 6],
+    opts: &TrimOptions,
+) -> std::result::Result<Solve, Failure> {
+    let scales = Scales::new(bike, speed);
+    let mut z = z0;
+    let mut last_unknown = 0;
+    for it in 0..=opts.max_iter {
+        let (r, jac) = residual_jacobian(bike, speed, roll, &z);
+        let (res, worst) = max_abs(&r);
+        if res < opts.tol {
+            return Ok(Solve {
+                z,
+                residual: res,
+                iterations: it,
+            });
+        }
+        let fail = Failure {
+            residual: res,
+            residual_index: worst,
+            unknown_index: last_unknown,
+            iterations: it,
+        };
+        if it == opts.max_iter || !res.is_finite() {
+            return Err(fail);
+        }
+        let rhs = SVector::<f64, 6>::from(r.map(|v| -v));
+        let Some(step) = jac.lu().solve(&rhs) else {
+            return Err(fail);
+        };
+        if step.iter().any(|v| !v.is_finite()) {
+            return Err(fail);
+        }
+        last_unknown = (0..6)
+            .max_by(|&a, &b| {
+                (step[a] / scales.z[a])
+                    .abs()
+                    .total_cmp(&(step[b] / scales.z[b]).abs())
+            })
+            .unwrap_or(0);
+        // Backtracking on the scaled residual norm.
+        let m0 = scales.merit(&r);
+        let mut t = 1.0;
+        let mut accepted = false;
+        for _ in 0..30 {
+            let trial: [f64; 6] = std::array::from_fn(|i| z[i] + t * step[i]);
+            let rt = residual(bike, speed, roll, &trial);
+            let mt = scales.merit(&rt);
+            if mt.is_finite() && mt <= (1.0 - 1e-4 * t) * m0 {
+                z = trial;
+                accepted = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        if !accepted {
+            // At the rounding floor no step reduces the merit: accept if already tiny.
+            return Err(fail);
+        }
+    }
+    unreachable!("the loop returns at it == max_iter")
+}
+
+/// The kinematic first guess at `(speed, roll)`.
+fn first_guess<B: Bike>(bike: &B, speed: f64, roll: f64) -> [f64; 6] {
+    let p = bike.bike().params();
+    let psid = p.loads.g * roll.tan() / speed;
+    let geo = motodyn_model::kinematics::Geometry::new(p, 0.0, 0.0);
+    let wheelbase = geo.s.x + p.geometry.b;
+    let delta = wheelbase * psid / speed / p.geometry.eps.cos();
+    let m = p.mass.mr + p.mass.mf;
+    let ysum = m * speed * psid;
+    let (zr, zf) = (p.loads.zr.abs(), p.loads.zf.abs());
+    [
+        delta,
+        0.0,
+        psid,
+        0.0,
+        ysum * zr / (zr + zf),
+        ysum * zf / (zr + zf),
+    ]
+}
+
+fn build<B: Bike>(bike: &B, speed: f64, roll: f64, s: &Solve) -> TurnTrim {
+    let (x, u) = turn_state(bike, speed, roll, &s.z);
+    TurnTrim {
+        model: bike.name(),
+        speed,
+        roll,
+        delta: s.z[0],
+        y1: s.z[1],
+        psid: s.z[2],
+        tau: s.z[3],
+        yr: s.z[4],
+        yf: s.z[5],
+        x,
+        u,
+        residual: s.residual,
+        iterations: s.iterations,
+    }
+}
+
+/// The quasi-steady turn of `bike` at forward speed `speed` (m/s) and roll `roll`
+/// (rad). See the module docs.
+///
+/// # Errors
+/// [`LinearizeError::InvalidInput`] for a non-finite or non-positive speed or a roll
+/// outside (-85, 85) deg; [`LinearizeError::NoSuchTurn`] when continuation in roll
+/// cannot reach `roll` (the turn does not exist at this speed); never a panic.
+pub fn steady_turn<B: Bike>(
+    bike: &B,
+    speed: f64,
+    roll: f64,
+    opts: &TrimOptions,
+) -> Result<TurnTrim> {
+    let v_min = bike.bike().params().magic_formula.v_min;
+    if !(speed.is_finite() && speed > v_min) {
+        return Err(LinearizeError::InvalidInput {
+            what: "trim speed x1 (m/s)",
+            value: speed,
+            rule: "must be finite and above the tyre's low-speed threshold v_min",
+        });
+    }
+    if !(roll.is_finite() && roll.abs() < 85f64.to_radians()) {
+        return Err(LinearizeError::InvalidInput {
+            what: "trim roll phi (rad)",
+            value: roll,
+            rule: "must be finite and within (-85, 85) deg",
+        });
+    }
+    if !(opts.tol.is_finite() && opts.tol > 0.0 && opts.min_roll_step > 0.0) {
+        return Err(LinearizeError::InvalidInput {
+            what: "trim tolerance",
+            value: opts.tol,
+            rule: "tolerance and smallest roll step must be positive",
+        });
+    }
+    if let Ok(s) = newton(bike, speed, roll, first_guess(bike, speed, roll), opts) {
+        return Ok(build(bike, speed, roll, &s));
+    }
+    continuation(bike, speed, 0.0, [0.0; 6], roll, opts)
+}
+
+/// Continue a trim from a known solution `z_from` at roll `from` to roll `to`.
+///
+/// # Errors
+/// As [`steady_turn`].
+pub fn continuation<B: Bike>(
+    bike: &B,
+    speed: f64,
+    from: f64,
+    z_from: [f64; 6],
+    to: f64,
+    opts: &TrimOptions,
+) -> Result<TurnTrim> {
+    let dir = (to - from).signum();
+    let mut r_ok = from;
+    let mut z_ok = z_from;
+    // The previous solution, for the secant predictor.
+    let mut prev: Option<(f64, [f64; 6])> = None;
+    let mut step = opts.roll_step.abs();
+    let mut last: Option<Solve> = None;
+    loop {
+        if (to - r_ok).abs() <= 0.0 {
+            let s = match last {
+                Some(s) => s,
+                None => newton(bike, speed, to, z_ok, opts)
+                    .map_err(|f| not_converged(bike, speed, to, &f))?,
+            };
+            return Ok(build(bike, speed, to, &s));
+        }
+        let h = step.min((to - r_ok).abs());
+        let r_try = if h >= (to - r_ok).abs() {
+            to
+        } else {
+            r_ok + dir * h
+        };
+        let guess = match prev {
+            Some((rp, zp)) if (r_ok - rp).abs() > 0.0 => {
+                let k = (r_try - r_ok) / (r_ok - rp);
+                std::array::from_fn(|i| z_ok[i] + k * (z_ok[i] - zp[i]))
+            }
+            _ => z_ok,
+        };
+        match newton(bike, speed, r_try, guess, opts) {
+            Ok(s) => {
+                prev = Some((r_ok, z_ok));
+                r_ok = r_try;
+                z_ok = s.z;
+                last = Some(s);
+                step *= 1.5;
+            }
+            Err(_) => {
+                step *= 0.5;
+                if step < opts.min_roll_step {
+                    return Err(LinearizeError::NoSuchTurn {
+                        model: bike.name(),
+                        speed,
+                        roll: to,
+                        max_roll: r_ok,
+                    });
+                }
+            }
+        }
+    }
+}
+
+fn not_converged<B: Bike>(bike: &B, speed: f64, roll: f64, f: &Failure) -> LinearizeError {
+    LinearizeError::NotConverged {
+        model: bike.name(),
+        speed,
+        roll,
+        iterations: f.iterations,
+        residual: f.residual,
+        residual_name: RESIDUALS[f.residual_index],
+        unknown: UNKNOWNS[f.unknown_index],
+    }
+}

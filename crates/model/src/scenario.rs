@@ -1,0 +1,577 @@
+//! Scenarios: the lowside of SCENARIOS.md as a file, and its parts as input laws.
+//!
+//! A [`Scenario`] (TOML, unknown keys rejected) holds every number of a run: the
+//! turn (speed, roll), the rider's gains, the brake profile with its wheel-lock
+//! guard, the steering lock, and the run settings. The laws built from it:
+//!
+//! - [`RiderLaw`]: the linear regulator about a turn, with its roll integrator;
+//! - [`BrakeProfile`]: piecewise-linear rear torque demand times
+//!   `tanh(thrd / lock_guard_rate)`;
+//! - [`SteeringLock`]: spring and damper on delta beyond the lock angle;
+//! - [`LowsideLaw`]: the three together as an [`InputLaw`] of the 13-state models
+//!   (`tau = rider + lock`, `Trw = applied brake`), the rider's integral of
+//!   `phi - phi_t` its one internal state.
+//!
+//! The steering lock acts between the front and rear frames about the steering
+//! axis, exactly as the rider's steering torque does, so it enters as a part of the
+//! input `tau`.
+
+use crate::error::{ModelError, Result};
+use crate::models::ModelKind;
+use crate::params::Params;
+use crate::simulate::{InputLaw, Integrator, Settings};
+use crate::state::*;
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The reference lowside, shipped as `scenarios/lowside.toml`.
+pub const LOWSIDE_TOML: &str = include_str!("../../../scenarios/lowside.toml");
+/// The paper-load lowside at 35 deg, shipped as `scenarios/lowside-paper-load.toml`.
+pub const LOWSIDE_PAPER_LOAD_TOML: &str =
+    include_str!("../../../scenarios/lowside-paper-load.toml");
+
+/// A scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name.
+    pub name: String,
+    /// One line on what it is.
+    pub description: String,
+    /// A shipped parameter set (`bonci2017`, `bonci2017-paper-load`) or a TOML file
+    /// relative to the scenario file.
+    pub params: String,
+    /// Models to run.
+    pub models: Vec<ModelKind>,
+    /// The turn the run starts from.
+    pub turn: Turn,
+    /// The rider's gains.
+    pub rider: RiderGains,
+    /// The rear brake.
+    pub brake: Brake,
+    /// The steering lock.
+    pub steering_lock: SteeringLockParams,
+    /// Run settings.
+    pub run: Run,
+    /// Directory the scenario was read from (for a relative `params` path).
+    #[serde(skip)]
+    pub base_dir: Option<PathBuf>,
+}
+
+/// The initial turn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Turn {
+    /// Forward speed x1 (m/s).
+    pub speed: f64,
+    /// Roll (rad), < 0 for a left turn.
+    pub roll: f64,
+}
+
+/// Gains of the rider's steering law (SCENARIOS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RiderGains {
+    /// On phi - phi_t (N m/rad).
+    pub k_phi: f64,
+    /// On delta - delta_t (N m/rad).
+    pub k_delta: f64,
+    /// On psid - psid_t (N m s/rad).
+    pub k_psid: f64,
+    /// On phid (N m s/rad).
+    pub k_phid: f64,
+    /// On deltad (N m s/rad).
+    pub k_deltad: f64,
+    /// On the integral of phi - phi_t (N m/(rad s)).
+    pub k_int: f64,
+}
+
+/// The brake profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Brake {
+    /// Knot times (s), strictly increasing.
+    pub times: Vec<f64>,
+    /// Rear torque demand at the knots (N m).
+    pub torques: Vec<f64>,
+    /// Wheel-lock guard rate (rad/s): applied = demand tanh(thrd / rate).
+    pub lock_guard_rate: f64,
+}
+
+/// The steering lock.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SteeringLockParams {
+    /// Lock angle (rad).
+    pub angle: f64,
+    /// Spring beyond the lock (N m/rad).
+    pub stiffness: f64,
+    /// Damper beyond the lock (N m s/rad).
+    pub damping: f64,
+}
+
+/// Run settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// End time (s).
+    pub t_end: f64,
+    /// Output sample interval (s).
+    pub output_dt: f64,
+    /// Fall when |phi| reaches this (rad).
+    pub fall_angle: f64,
+    /// Report when |phi| passes these (rad).
+    pub report_angles: Vec<f64>,
+    /// DOPRI5 relative tolerance.
+    pub rtol: f64,
+    /// DOPRI5 absolute tolerance.
+    pub atol: f64,
+    /// Largest step (s).
+    pub h_max: f64,
+}
+
+fn bad(field: &'static str, value: f64, rule: &'static str) -> ModelError {
+    ModelError::InvalidScenario { field, value, rule }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, v, "must be finite and positive"))
+    }
+}
+
+impl Scenario {
+    /// The reference lowside (`scenarios/lowside.toml`).
+    pub fn reference() -> Self {
+        Self::from_toml_str(LOWSIDE_TOML, "scenarios/lowside.toml", None)
+            .expect("the shipped scenario is valid (tested)")
+    }
+
+    /// The paper-load lowside at 35 deg (`scenarios/lowside-paper-load.toml`).
+    pub fn paper_load() -> Self {
+        Self::from_toml_str(
+            LOWSIDE_PAPER_LOAD_TOML,
+            "scenarios/lowside-paper-load.toml",
+            None,
+        )
+        .expect("the shipped scenario is valid (tested)")
+    }
+
+    /// Parse and validate scenario text; `base_dir` resolves a relative `params` path.
+    ///
+    /// # Errors
+    /// [`ModelError::ScenarioParse`] (bad TOML, unknown or missing key, with the line),
+    /// [`ModelError::InvalidScenario`] (a value that breaks a rule).
+    pub fn from_toml_str(text: &str, origin: &str, base_dir: Option<&Path>) -> Result<Self> {
+        let mut s: Scenario = toml::from_str(text).map_err(|e| ModelError::ScenarioParse {
+            path: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        s.base_dir = base_dir.map(Path::to_path_buf);
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Read, parse and validate a scenario file.
+    ///
+    /// # Errors
+    /// As [`Scenario::from_toml_str`], plus [`ModelError::ScenarioIo`].
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::ScenarioIo {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string(), path.parent())
+    }
+
+    /// The scenario as TOML text.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("Scenario serializes to TOML")
+    }
+
+    /// Check every rule.
+    ///
+    /// # Errors
+    /// [`ModelError::InvalidScenario`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.models.is_empty() {
+            return Err(bad("models", 0.0, "list at least one model"));
+        }
+        if self.models.contains(&ModelKind::S1) {
+            return Err(bad(
+                "models",
+                f64::NAN,
+                "S1 has no wheels or brake: use s, s3 or s2",
+            ));
+        }
+        positive("turn.speed", self.turn.speed)?;
+        if !(self.turn.roll.is_finite() && self.turn.roll.abs() < 85f64.to_radians()) {
+            return Err(bad(
+                "turn.roll",
+                self.turn.roll,
+                "must be finite and within (-85, 85) deg (in rad)",
+            ));
+        }
+        let g = &self.rider;
+        for (f, v) in [
+            ("rider.k_phi", g.k_phi),
+            ("rider.k_delta", g.k_delta),
+            ("rider.k_psid", g.k_psid),
+            ("rider.k_phid", g.k_phid),
+            ("rider.k_deltad", g.k_deltad),
+            ("rider.k_int", g.k_int),
+        ] {
+            if !v.is_finite() {
+                return Err(bad(f, v, "must be finite"));
+            }
+        }
+        let b = &self.brake;
+        if b.times.is_empty() || b.times.len() != b.torques.len() {
+            return Err(bad(
+                "brake.times",
+                b.times.len() as f64,
+                "brake.times and brake.torques must be non-empty and of the same length",
+            ));
+        }
+        for w in b.times.windows(2) {
+            if !(w[1] > w[0]) {
+                return Err(bad("brake.times", w[1], "must be strictly increasing"));
+            }
+        }
+        for &t in &b.times {
+            if !t.is_finite() {
+                return Err(bad("brake.times", t, "must be finite"));
+            }
+        }
+        for &v in &b.torques {
+            if !v.is_finite() {
+                return Err(bad("brake.torques", v, "must be finite"));
+            }
+        }
+        positive("brake.lock_guard_rate", b.lock_guard_rate)?;
+        let l = &self.steering_lock;
+        if !(l.angle.is_finite() && l.angle > 0.0 && l.angle < std::f64::consts::FRAC_PI_2) {
+            return Err(bad(
+                "steering_lock.angle",
+                l.angle,
+                "must be within (0, 90) deg (in rad)",
+            ));
+        }
+        for (f, v) in [
+            ("steering_lock.stiffness", l.stiffness),
+            ("steering_lock.damping", l.damping),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(f, v, "must be finite and not negative"));
+            }
+        }
+        let r = &self.run;
+        positive("run.t_end", r.t_end)?;
+        positive("run.output_dt", r.output_dt)?;
+        positive("run.rtol", r.rtol)?;
+        positive("run.atol", r.atol)?;
+        positive("run.h_max", r.h_max)?;
+        if !(r.fall_angle.is_finite()
+            && r.fall_angle > 0.0
+            && r.fall_angle <= std::f64::consts::FRAC_PI_2)
+        {
+            return Err(bad(
+                "run.fall_angle",
+                r.fall_angle,
+                "must be within (0, 90] deg (in rad)",
+            ));
+        }
+        for &a in &r.report_angles {
+            if !(a.is_finite() && a > 0.0 && a <= r.fall_angle) {
+                return Err(bad(
+                    "run.report_angles",
+                    a,
+                    "each must be positive and not above run.fall_angle (rad)",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The parameter set the scenario names.
+    ///
+    /// # Errors
+    /// The file cannot be read or does not validate.
+    pub fn load_params(&self) -> Result<Params> {
+        match self.params.as_str() {
+            "bonci2017" => Ok(Params::default()),
+            "bonci2017-paper-load" => Ok(Params::paper_load()),
+            file => {
+                let path = match &self.base_dir {
+                    Some(dir) => dir.join(file),
+                    None => PathBuf::from(file),
+                };
+                Params::load(path)
+            }
+        }
+    }
+
+    /// Simulation settings of the run (DOPRI5, fall angle, end time, output rate).
+    /// The `|phi|` reporting thresholds are added by the runner.
+    pub fn settings(&self) -> Settings {
+        Settings {
+            integrator: Integrator::Dopri5 {
+                rtol: self.run.rtol,
+                atol: self.run.atol,
+                h_max: self.run.h_max,
+            },
+            t_end: self.run.t_end,
+            output_dt: self.run.output_dt,
+            fall_angle: Some(self.run.fall_angle),
+            ..Settings::default()
+        }
+    }
+
+    /// The brake profile.
+    pub fn brake_profile(&self) -> BrakeProfile {
+        BrakeProfile {
+            times: self.brake.times.clone(),
+            torques: self.brake.torques.clone(),
+            lock_guard_rate: self.brake.lock_guard_rate,
+        }
+    }
+
+    /// The steering lock.
+    pub fn steering_lock(&self) -> SteeringLock {
+        SteeringLock {
+            angle: self.steering_lock.angle,
+            stiffness: self.steering_lock.stiffness,
+            damping: self.steering_lock.damping,
+        }
+    }
+
+    /// The rider about a turn.
+    pub fn rider(&self, turn: TurnReference) -> RiderLaw {
+        RiderLaw {
+            gains: self.rider,
+            turn,
+        }
+    }
+
+    /// The full input law about a turn.
+    pub fn law(&self, turn: TurnReference) -> LowsideLaw {
+        LowsideLaw {
+            rider: self.rider(turn),
+            brake: self.brake_profile(),
+            lock: self.steering_lock(),
+        }
+    }
+}
+
+/// Piecewise-linear rear torque demand with the wheel-lock guard.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BrakeProfile {
+    /// Knot times (s), strictly increasing.
+    pub times: Vec<f64>,
+    /// Demand at the knots (N m).
+    pub torques: Vec<f64>,
+    /// Guard rate (rad/s).
+    pub lock_guard_rate: f64,
+}
+
+impl BrakeProfile {
+    /// No braking at all.
+    pub fn none() -> Self {
+        Self {
+            times: vec![0.0],
+            torques: vec![0.0],
+            lock_guard_rate: 1.0,
+        }
+    }
+
+    /// The demanded rear torque at `t` (N m): linear between knots, held outside.
+    pub fn demand(&self, t: f64) -> f64 {
+        let (ts, vs) = (&self.times, &self.torques);
+        if t <= ts[0] {
+            return vs[0];
+        }
+        let n = ts.len();
+        if t >= ts[n - 1] {
+            return vs[n - 1];
+        }
+        let k = ts.partition_point(|&tk| tk <= t);
+        let (t0, t1, v0, v1) = (ts[k - 1], ts[k], vs[k - 1], vs[k]);
+        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    }
+
+    /// The wheel-lock guard factor `tanh(thrd / rate)`.
+    pub fn guard(&self, thrd: f64) -> f64 {
+        (thrd / self.lock_guard_rate).tanh()
+    }
+
+    /// The applied rear torque at `t` with rear spin `thrd` (N m).
+    pub fn applied(&self, t: f64, thrd: f64) -> f64 {
+        self.demand(t) * self.guard(thrd)
+    }
+}
+
+/// Spring and damper on delta beyond the lock angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteeringLock {
+    /// Lock angle (rad).
+    pub angle: f64,
+    /// Spring (N m/rad).
+    pub stiffness: f64,
+    /// Damper (N m s/rad).
+    pub damping: f64,
+}
+
+impl SteeringLock {
+    /// The lock torque on delta (N m): zero within the lock.
+    pub fn torque(&self, delta: f64, deltad: f64) -> f64 {
+        let over = delta.abs() - self.angle;
+        if over > 0.0 {
+            -delta.signum() * self.stiffness * over - self.damping * deltad
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The turn the rider regulates about.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TurnReference {
+    /// Roll (rad).
+    pub phi: f64,
+    /// Steering angle (rad).
+    pub delta: f64,
+    /// Yaw rate (rad/s).
+    pub psid: f64,
+    /// Steering torque (N m).
+    pub tau: f64,
+}
+
+/// The rider's steering law (SCENARIOS.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RiderLaw {
+    /// Gains.
+    pub gains: RiderGains,
+    /// The turn.
+    pub turn: TurnReference,
+}
+
+impl RiderLaw {
+    /// Steering torque (N m) at state `x` with the integral of `phi - phi_t` equal to
+    /// `integral` (rad s).
+    pub fn torque(&self, x: &SVector<f64, NX>, integral: f64) -> f64 {
+        let (g, r) = (&self.gains, &self.turn);
+        r.tau
+            + g.k_phi * (x[PHI] - r.phi)
+            + g.k_delta * (x[DELTA] - r.delta)
+            + g.k_psid * (x[PSID] - r.psid)
+            + g.k_phid * x[PHID]
+            + g.k_deltad * x[DELTAD]
+            + g.k_int * integral
+    }
+
+    /// Rate of the integrator state.
+    pub fn integral_rate(&self, x: &SVector<f64, NX>) -> f64 {
+        x[PHI] - self.turn.phi
+    }
+}
+
+/// Rider, brake and steering lock together.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LowsideLaw {
+    /// Rider.
+    pub rider: RiderLaw,
+    /// Brake.
+    pub brake: BrakeProfile,
+    /// Steering lock.
+    pub lock: SteeringLock,
+}
+
+/// The parts of the inputs at one instant, for reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputParts {
+    /// Rider's steering torque (N m).
+    pub tau_rider: f64,
+    /// Steering-lock torque (N m).
+    pub tau_lock: f64,
+    /// Demanded rear torque (N m).
+    pub trw_demand: f64,
+    /// Applied rear torque (N m).
+    pub trw_applied: f64,
+}
+
+impl LowsideLaw {
+    /// The parts of the inputs at `(t, x, integral)`.
+    pub fn parts(&self, t: f64, x: &SVector<f64, NX>, integral: f64) -> InputParts {
+        let demand = self.brake.demand(t);
+        InputParts {
+            tau_rider: self.rider.torque(x, integral),
+            tau_lock: self.lock.torque(x[DELTA], x[DELTAD]),
+            trw_demand: demand,
+            trw_applied: demand * self.brake.guard(x[THRD]),
+        }
+    }
+}
+
+impl InputLaw<NX, NU> for LowsideLaw {
+    fn internal_names(&self) -> Vec<String> {
+        vec!["rider_int_phi".to_string()]
+    }
+    fn internal_initial(&self) -> Vec<f64> {
+        vec![0.0]
+    }
+    fn input(&self, t: f64, x: &SVector<f64, NX>, z: &[f64]) -> SVector<f64, NU> {
+        let p = self.parts(t, x, z[0]);
+        SVector::<f64, NU>::new(p.tau_rider + p.tau_lock, p.trw_applied)
+    }
+    fn internal_rates(&self, _t: f64, x: &SVector<f64, NX>, _z: &[f64], dz: &mut [f64]) {
+        dz[0] = self.rider.integral_rate(x);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_scenarios_parse() {
+        let r = Scenario::reference();
+        assert_eq!(r.turn.speed, 40.0);
+        assert!((r.turn.roll.to_degrees() + 40.0).abs() < 1e-12);
+        let p = Scenario::paper_load();
+        assert!((p.turn.roll.to_degrees() + 35.0).abs() < 1e-12);
+        assert_eq!(p.load_params().unwrap().loads.zr, -1005.3);
+    }
+
+    #[test]
+    fn brake_profile_matches_the_scenario() {
+        let b = Scenario::reference().brake_profile();
+        for (t, v) in [
+            (0.0, 0.0),
+            (5.0, 0.0),
+            (5.5, -250.0),
+            (6.0, -500.0),
+            (6.25, -250.0),
+            (6.5, 0.0),
+            (9.0, 0.0),
+        ] {
+            assert!((b.demand(t) - v).abs() < 1e-9, "t = {t}");
+        }
+        // A locked wheel is not spun backwards; a rolling one gets the full demand.
+        assert_eq!(b.applied(6.0, 0.0), 0.0);
+        assert!((b.applied(6.0, 130.0) + 500.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lock_acts_only_beyond_the_angle() {
+        let l = Scenario::reference().steering_lock();
+        assert_eq!(l.torque(0.5, 1.0), 0.0);
+        let d = 36f64.to_radians();
+        let t = l.torque(d, 0.0);
+        assert!((t + 5000.0 * 1f64.to_radians()).abs() < 1e-9);
+        assert!((l.torque(-d, -2.0) - (5000.0 * 1f64.to_radians() + 100.0)).abs() < 1e-9);
+    }
+}

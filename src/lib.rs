@@ -1,0 +1,14 @@
+//! # motodyn
+//!
+//! The command line and the end-to-end runs of the motodyn toolkit. The physics lives
+//! in `motodyn-model`, the trims in `motodyn-linearize`, the plots and reports in
+//! `motodyn-analysis`; this crate wires them together:
+//!
+//! - [`lowside`]: the lowside scenario (SCENARIOS.md) for S, S3, S2: trim, rider,
+//!   brake, steering lock, the run, its summary, CSV and plots.
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod lowside;
+
+pub use error::{Error, Result};
