@@ -140,3 +140,61 @@ fn simulate_writes_a_csv_with_names_and_units() {
         "braking gives negative rear slip"
     );
 }
+
+#[test]
+fn lowside_writes_the_summary_csvs_and_plots() {
+    let dir = std::env::temp_dir().join(format!("motodyn-cli-lowside-{}", std::process::id()));
+    let (ok, out, err) = motodyn(&["lowside", "--models", "s3", "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("S3") && out.contains("fell at"), "{out}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"][0]["model"], "S3");
+    for f in [
+        "s3.csv",
+        "fig12_roll_yaw.png",
+        "fig12_roll_yaw.svg",
+        "fig10_trajectory.png",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // An unknown model and a bad scenario file are clear errors, not panics.
+    let (ok, _, err) = motodyn(&["lowside", "--models", "s9", "--out", dir.to_str().unwrap()]);
+    assert!(!ok && err.contains("unknown model `s9`"), "{err}");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "name = 1\n").unwrap();
+    let (ok, _, err) = motodyn(&[
+        "lowside",
+        "--scenario",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("scenario file") && !err.contains("panicked"),
+        "{err}"
+    );
+    // The paper-load file at 40 deg: no such turn, with the largest feasible roll.
+    let s40 = dir.join("paper40.toml");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/lowside-paper-load.toml"
+    ))
+    .unwrap()
+    .replace("roll = -0.6108652381980153", "roll = -0.6981317007977318");
+    std::fs::write(&s40, text).unwrap();
+    let (ok, _, err) = motodyn(&[
+        "lowside",
+        "--scenario",
+        s40.to_str().unwrap(),
+        "--models",
+        "s",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("no steady turn") && err.contains("up to about -35.9"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -35,9 +35,9 @@ impl TextTable {
         }
         let line = |cells: &[String]| {
             let mut s = String::new();
-            for j in 0..ncol {
+            for (j, w) in width.iter().enumerate() {
                 let c = cells.get(j).map_or("", String::as_str);
-                let pad = width[j] - c.chars().count();
+                let pad = w - c.chars().count();
                 if j == 0 {
                     s.push_str(c);
                     s.push_str(&" ".repeat(pad));

@@ -238,7 +238,7 @@ impl Scenario {
             ));
         }
         for w in b.times.windows(2) {
-            if !(w[1] > w[0]) {
+            if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
                 return Err(bad("brake.times", w[1], "must be strictly increasing"));
             }
         }

@@ -266,3 +266,128 @@ fn bad_settings_are_rejected() {
         Err(ModelError::InvalidSetting { field: "t_end", .. })
     ));
 }
+
+mod scenario_files {
+    use motodyn_model::ModelError;
+    use motodyn_model::scenario::{LOWSIDE_TOML, Scenario};
+
+    fn parse(text: &str) -> Result<Scenario, ModelError> {
+        Scenario::from_toml_str(text, "test.toml", None)
+    }
+
+    fn replaced(from: &str, to: &str) -> String {
+        assert!(LOWSIDE_TOML.contains(from), "{from}");
+        LOWSIDE_TOML.replacen(from, to, 1)
+    }
+
+    fn invalid_field(text: &str) -> &'static str {
+        match parse(text) {
+            Err(ModelError::InvalidScenario { field, .. }) => field,
+            other => panic!("expected InvalidScenario, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn shipped_scenarios_round_trip() {
+        let s = Scenario::reference();
+        assert_eq!(parse(&s.to_toml_string()).unwrap(), s);
+        let p = Scenario::paper_load();
+        assert_eq!(parse(&p.to_toml_string()).unwrap(), p);
+    }
+
+    #[test]
+    fn a_typo_or_unknown_key_is_named_with_its_line() {
+        let e = parse(&replaced("k_phi = 77.52", "k_ph = 77.52")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("test.toml") && msg.contains("k_ph"), "{msg}");
+        assert!(msg.contains("line"), "{msg}");
+        let e = parse(&replaced("[run]", "[run]\nsolver = \"rk4\"")).unwrap_err();
+        assert!(e.to_string().contains("solver"), "{e}");
+        let e = parse(&replaced("h_max = 0.005", "")).unwrap_err();
+        assert!(e.to_string().contains("h_max"), "{e}");
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        assert_eq!(
+            invalid_field(&replaced("speed = 40.0", "speed = -40.0")),
+            "turn.speed"
+        );
+        assert_eq!(
+            invalid_field(&replaced("roll = -0.6981317007977318", "roll = -40.0")),
+            "turn.roll"
+        );
+        assert_eq!(
+            invalid_field(&replaced(
+                "times = [5.0, 6.0, 6.5]",
+                "times = [5.0, 6.5, 6.0]"
+            )),
+            "brake.times"
+        );
+        assert_eq!(
+            invalid_field(&replaced("times = [5.0, 6.0, 6.5]", "times = [5.0, 6.0]")),
+            "brake.times"
+        );
+        assert_eq!(
+            invalid_field(&replaced("lock_guard_rate = 1.0", "lock_guard_rate = 0.0")),
+            "brake.lock_guard_rate"
+        );
+        assert_eq!(
+            invalid_field(&replaced("stiffness = 5000.0", "stiffness = -1.0")),
+            "steering_lock.stiffness"
+        );
+        assert_eq!(
+            invalid_field(&replaced("angle = 0.6108652381980153", "angle = 35.0")),
+            "steering_lock.angle"
+        );
+        assert_eq!(
+            invalid_field(&replaced("rtol = 1e-9", "rtol = 0.0")),
+            "run.rtol"
+        );
+        assert_eq!(
+            invalid_field(&replaced(
+                "report_angles = [1.0471975511965976",
+                "report_angles = [2.0"
+            )),
+            "run.report_angles"
+        );
+        assert_eq!(
+            invalid_field(&replaced("k_int = 14.14", "k_int = nan")),
+            "rider.k_int"
+        );
+        assert_eq!(
+            invalid_field(&replaced(
+                r#"models = ["s2", "s3", "s"]"#,
+                r#"models = ["s1"]"#
+            )),
+            "models"
+        );
+        assert_eq!(
+            invalid_field(&replaced(r#"models = ["s2", "s3", "s"]"#, "models = []")),
+            "models"
+        );
+        let e = parse(&replaced(
+            r#"models = ["s2", "s3", "s"]"#,
+            r#"models = ["s4"]"#,
+        ))
+        .unwrap_err();
+        assert!(e.to_string().contains("s4"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_parameter_file_is_an_io_error_naming_it() {
+        let s = parse(&replaced(
+            r#"params = "bonci2017""#,
+            r#"params = "no-such-file.toml""#,
+        ))
+        .unwrap();
+        match s.load_params() {
+            Err(ModelError::Io { path, .. }) => assert!(path.contains("no-such-file.toml")),
+            other => panic!("{other:?}"),
+        }
+        match Scenario::load("no/such/scenario.toml") {
+            Err(ModelError::ScenarioIo { path, .. }) => assert!(path.contains("scenario.toml")),
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -7,6 +7,7 @@
 //! - the horizontal linear momentum is conserved (no horizontal force);
 //! - the angular momentum about a fixed vertical axis is conserved (the remaining
 //!   constraint forces are vertical).
+//!
 //! Plain Lagrange equations for the body-frame velocities x1, y1 would conserve the
 //! energy but not the momenta: those test the quasi-coordinate terms.
 
