@@ -19,6 +19,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod eigen;
 pub mod error;
 pub mod trim;
 
