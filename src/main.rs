@@ -158,6 +158,9 @@ fn parse_state(text: &str, kind: ModelKind, p: &Params) -> Result<Vec<f64>> {
             Some(s) => s.parse().with_context(|| format!("roll in `{text}`"))?,
             None => 0.0,
         };
+        if kind == ModelKind::Benchmark {
+            return Ok(vec![phi, 0.0, 0.0, 0.0]);
+        }
         if kind == ModelKind::S1 {
             let mut x = vec![0.0; NX1];
             x[0] = phi;
@@ -265,6 +268,21 @@ fn run(cli: Cli) -> Result<()> {
                         &settings,
                     )?;
                     write_csv(s, &tr, &out)?;
+                    describe(&tr)
+                }
+                AnyModel::Benchmark(b) => {
+                    if trw != 0.0 {
+                        bail!("the benchmark bicycle's inputs are roll and steer torques; --trw is not accepted (--tau is the steer torque)");
+                    }
+                    let x0 = fixed::<4>("state", &x)?;
+                    let tr = simulate(
+                        b,
+                        &x0,
+                        [0.0; 3],
+                        &ConstantInput(SVector::<f64, 2>::new(0.0, tau)),
+                        &settings,
+                    )?;
+                    write_csv(b, &tr, &out)?;
                     describe(&tr)
                 }
             };

@@ -21,6 +21,9 @@
 
 pub mod eigen;
 pub mod error;
+pub mod jacobian;
+pub mod modes;
+pub mod sweep;
 pub mod trim;
 
 pub use error::{LinearizeError, Result};

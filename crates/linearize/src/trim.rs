@@ -110,11 +110,11 @@ impl TurnTrim {
 pub fn turn_state<T: Scalar, B: Bike>(
     bike: &B,
     speed: f64,
-    roll: f64,
+    roll: T,
     z: &[T; 6],
 ) -> (SVector<T, NX>, SVector<T, NU>) {
     let mut x = SVector::<T, NX>::zeros();
-    x[PHI] = T::from(roll);
+    x[PHI] = roll;
     x[DELTA] = z[0];
     x[X1] = T::from(speed);
     x[Y1] = z[1];
@@ -130,7 +130,7 @@ pub fn turn_state<T: Scalar, B: Bike>(
 }
 
 /// The residual of the turn conditions (module docs) at unknowns `z`.
-pub fn residual<T: Scalar, B: Bike>(bike: &B, speed: f64, roll: f64, z: &[T; 6]) -> [T; 6] {
+pub fn residual<T: Scalar, B: Bike>(bike: &B, speed: f64, roll: T, z: &[T; 6]) -> [T; 6] {
     let (x, u) = turn_state(bike, speed, roll, z);
     let dx = bike.rhs(&x, &u);
     let p = bike.bike().params();
@@ -144,16 +144,43 @@ pub fn residual<T: Scalar, B: Bike>(bike: &B, speed: f64, roll: f64, z: &[T; 6])
     ]
 }
 
-/// Residual and its exact Jacobian by forward-mode AD.
-fn residual_jacobian<B: Bike>(
-    bike: &B,
+/// Six equations in six unknowns, on any scalar.
+trait Equations {
+    fn eval<T: Scalar>(&self, z: &[T; 6]) -> [T; 6];
+}
+
+/// The turn at a given roll: unknowns `[delta, y1, psid, tau, Yr, Yf]`.
+struct AtRoll<'a, B> {
+    bike: &'a B,
     speed: f64,
     roll: f64,
-    z: &[f64; 6],
-) -> ([f64; 6], SMatrix<f64, 6, 6>) {
+}
+
+impl<B: Bike> Equations for AtRoll<'_, B> {
+    fn eval<T: Scalar>(&self, z: &[T; 6]) -> [T; 6] {
+        residual(self.bike, self.speed, T::from(self.roll), z)
+    }
+}
+
+/// The turn at a given yaw rate (radius): unknowns `[delta, y1, phi, tau, Yr, Yf]`.
+struct AtYawRate<'a, B> {
+    bike: &'a B,
+    speed: f64,
+    psid: f64,
+}
+
+impl<B: Bike> Equations for AtYawRate<'_, B> {
+    fn eval<T: Scalar>(&self, w: &[T; 6]) -> [T; 6] {
+        let z = [w[0], w[1], T::from(self.psid), w[3], w[4], w[5]];
+        residual(self.bike, self.speed, w[2], &z)
+    }
+}
+
+/// Residual and its exact Jacobian by forward-mode AD.
+fn residual_jacobian<E: Equations>(eq: &E, z: &[f64; 6]) -> ([f64; 6], SMatrix<f64, 6, 6>) {
     let zd: [DualSVec64<6>; 6] =
         std::array::from_fn(|i| DualSVec64::<6>::from_re(z[i]).derivative(i));
-    let r = residual(bike, speed, roll, &zd);
+    let r = eq.eval(&zd);
     let mut jac = SMatrix::<f64, 6, 6>::zeros();
     for (i, ri) in r.iter().enumerate() {
         let e = ri.eps.unwrap_generic(Const::<6>, U1);
@@ -227,10 +254,19 @@ fn newton<B: Bike>(
     opts: &TrimOptions,
 ) -> std::result::Result<Solve, Failure> {
     let scales = Scales::new(bike, speed);
+    solve(&AtRoll { bike, speed, roll }, &scales, z0, opts)
+}
+
+fn solve<E: Equations>(
+    eq: &E,
+    scales: &Scales,
+    z0: [f64; 6],
+    opts: &TrimOptions,
+) -> std::result::Result<Solve, Failure> {
     let mut z = z0;
     let mut last_unknown = 0;
     for it in 0..=opts.max_iter {
-        let (r, jac) = residual_jacobian(bike, speed, roll, &z);
+        let (r, jac) = residual_jacobian(eq, &z);
         let (res, worst) = max_abs(&r);
         if res < opts.tol {
             return Ok(Solve {
@@ -268,7 +304,7 @@ fn newton<B: Bike>(
         let mut accepted = false;
         for _ in 0..30 {
             let trial: [f64; 6] = std::array::from_fn(|i| z[i] + t * step[i]);
-            let rt = residual(bike, speed, roll, &trial);
+            let rt = eq.eval(&trial);
             let mt = scales.merit(&rt);
             if mt.is_finite() && mt <= (1.0 - 1e-4 * t) * m0 {
                 z = trial;
@@ -307,6 +343,7 @@ fn first_guess<B: Bike>(bike: &B, speed: f64, roll: f64) -> [f64; 6] {
 
 fn build<B: Bike>(bike: &B, speed: f64, roll: f64, s: &Solve) -> TurnTrim {
     let (x, u) = turn_state(bike, speed, roll, &s.z);
+    debug_assert!(x[PHI] == roll);
     TurnTrim {
         model: bike.name(),
         speed,
@@ -363,6 +400,93 @@ pub fn steady_turn<B: Bike>(
         return Ok(build(bike, speed, roll, &s));
     }
     continuation(bike, speed, 0.0, [0.0; 6], roll, opts)
+}
+
+/// Straight running at `speed`: the zero turn (roll, steer, lateral states and tyre
+/// forces zero, wheels rolling).
+///
+/// # Errors
+/// As [`steady_turn`].
+pub fn straight<B: Bike>(bike: &B, speed: f64) -> Result<TurnTrim> {
+    steady_turn(bike, speed, 0.0, &TrimOptions::default())
+}
+
+/// The turn at `(speed, roll)` starting Newton from a nearby trim `guess` (the
+/// previous point of a sweep in speed or roll); falls back to [`steady_turn`] if that
+/// does not converge.
+///
+/// # Errors
+/// As [`steady_turn`].
+pub fn steady_turn_from<B: Bike>(
+    bike: &B,
+    speed: f64,
+    roll: f64,
+    guess: &TurnTrim,
+    opts: &TrimOptions,
+) -> Result<TurnTrim> {
+    let z = [guess.delta, guess.y1, guess.psid * guess.speed / speed, guess.tau, guess.yr, guess.yf];
+    if speed.is_finite() && speed > 0.0 && roll.is_finite() {
+        if let Ok(s) = newton(bike, speed, roll, z, opts) {
+            return Ok(build(bike, speed, roll, &s));
+        }
+    }
+    steady_turn(bike, speed, roll, opts)
+}
+
+/// The steady turn of radius `radius` (m, signed: < 0 for a left turn) at `speed`:
+/// the yaw rate is `speed / radius` (the radius of A's path when y1 is small) and the
+/// roll is an unknown, `[delta, y1, phi, tau, Yr, Yf]`. Started from the turn at the
+/// point-mass roll `atan(speed^2 / (g radius))`.
+///
+/// # Errors
+/// [`LinearizeError::InvalidInput`] for a radius that is not finite or smaller than
+/// 1 m; the errors of [`steady_turn`] at the starting roll;
+/// [`LinearizeError::NotConverged`] naming the residual and the unknown.
+pub fn steady_turn_radius<B: Bike>(
+    bike: &B,
+    speed: f64,
+    radius: f64,
+    opts: &TrimOptions,
+) -> Result<TurnTrim> {
+    if !(radius.is_finite() && radius.abs() >= 1.0) {
+        return Err(LinearizeError::InvalidInput {
+            what: "turn radius (m)",
+            value: radius,
+            rule: "must be finite with |radius| >= 1 m",
+        });
+    }
+    let psid = speed / radius;
+    let g = bike.bike().params().loads.g;
+    let roll0 = (speed * psid / g).atan();
+    let start = steady_turn(bike, speed, roll0, opts)?;
+    let w0 = [start.delta, start.y1, start.roll, start.tau, start.yr, start.yf];
+    let eq = AtYawRate { bike, speed, psid };
+    let scales = Scales::new(bike, speed);
+    match solve(&eq, &scales, w0, opts) {
+        Ok(sol) => {
+            let roll = sol.z[2];
+            let z = [sol.z[0], sol.z[1], psid, sol.z[3], sol.z[4], sol.z[5]];
+            Ok(build(
+                bike,
+                speed,
+                roll,
+                &Solve {
+                    z,
+                    residual: sol.residual,
+                    iterations: sol.iterations,
+                },
+            ))
+        }
+        Err(f) => {
+            let mut e = not_converged(bike, speed, roll0, &f);
+            if let LinearizeError::NotConverged { unknown, .. } = &mut e
+                && *unknown == "psid"
+            {
+                *unknown = "phi";
+            }
+            Err(e)
+        }
+    }
 }
 
 /// Continue a trim from a known solution `z_from` at roll `from` to roll `to`.

@@ -72,7 +72,7 @@ pub enum ModelError {
         time: f64,
     },
     /// An unknown model name.
-    #[error("unknown model `{name}` (expected one of: s, s3, s2, s1)")]
+    #[error("unknown model `{name}` (expected one of: s, s3, s2, s1, benchmark)")]
     UnknownModel {
         /// What was asked for.
         name: String,

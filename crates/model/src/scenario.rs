@@ -201,11 +201,11 @@ impl Scenario {
         if self.models.is_empty() {
             return Err(bad("models", 0.0, "list at least one model"));
         }
-        if self.models.contains(&ModelKind::S1) {
+        if self.models.contains(&ModelKind::S1) || self.models.contains(&ModelKind::Benchmark) {
             return Err(bad(
                 "models",
                 f64::NAN,
-                "S1 has no wheels or brake: use s, s3 or s2",
+                "S1 and the benchmark have no wheels or brake: use s, s3 or s2",
             ));
         }
         positive("turn.speed", self.turn.speed)?;

@@ -1,9 +1,15 @@
 //! The models behind one trait: S (full), S3 (first order in delta), S2 (first order
 //! in phi and delta), S1 (linear, 8 states, constant speed). Section 5 of the paper.
 
+mod benchmark;
 mod s;
 mod s1;
 mod variants;
+
+pub use benchmark::{
+    BENCHMARK_INPUT_NAMES, BENCHMARK_INPUT_UNITS, BENCHMARK_JSON, BENCHMARK_STATE_NAMES,
+    BENCHMARK_STATE_UNITS, Benchmark, BenchmarkMatrices,
+};
 
 pub use s::{S, SIGNAL_NAMES};
 pub use s1::{S1, S1Parts};
@@ -163,6 +169,8 @@ pub enum ModelKind {
     S2,
     /// Linear, constant speed.
     S1,
+    /// The linear benchmark bicycle (Meijaard et al. 2007).
+    Benchmark,
 }
 
 impl std::str::FromStr for ModelKind {
@@ -173,6 +181,7 @@ impl std::str::FromStr for ModelKind {
             "s3" => Ok(Self::S3),
             "s2" => Ok(Self::S2),
             "s1" => Ok(Self::S1),
+            "benchmark" => Ok(Self::Benchmark),
             _ => Err(ModelError::UnknownModel {
                 name: s.to_string(),
             }),
@@ -191,10 +200,12 @@ pub enum AnyModel {
     S2(S2),
     /// S1 at a speed.
     S1(S1),
+    /// The benchmark bicycle at a speed.
+    Benchmark(Benchmark),
 }
 
 impl AnyModel {
-    /// Build a model by kind. S1 needs its speed `x1` (m/s).
+    /// Build a model by kind. S1 and the benchmark need their speed `x1` (m/s).
     ///
     /// # Errors
     /// Invalid parameters; S1 without a finite positive speed.
@@ -211,6 +222,14 @@ impl AnyModel {
                 })?;
                 Self::S1(S1::new(&params, v)?)
             }
+            ModelKind::Benchmark => {
+                let v = x1.ok_or(ModelError::InvalidSetting {
+                    field: "x1",
+                    value: f64::NAN,
+                    rule: "the benchmark bicycle needs its forward speed (m/s)",
+                })?;
+                Self::Benchmark(Benchmark::new(v)?)
+            }
         })
     }
 
@@ -221,6 +240,7 @@ impl AnyModel {
             Self::S3(m) => m.name(),
             Self::S2(m) => m.name(),
             Self::S1(m) => m.name(),
+            Self::Benchmark(m) => m.name(),
         }
     }
 
@@ -231,6 +251,7 @@ impl AnyModel {
             Self::S3(m) => m.state_names(),
             Self::S2(m) => m.state_names(),
             Self::S1(m) => m.state_names(),
+            Self::Benchmark(m) => m.state_names(),
         }
     }
 
@@ -244,6 +265,7 @@ impl AnyModel {
             Self::S3(m) => m.rhs_checked(x, u),
             Self::S2(m) => m.rhs_checked(x, u),
             Self::S1(m) => m.rhs_checked(x, u),
+            Self::Benchmark(m) => m.rhs_checked(x, u),
         }
     }
 }
