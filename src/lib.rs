@@ -5,10 +5,12 @@
 //! `motodyn-analysis`; this crate wires them together:
 //!
 //! - [`lowside`]: the lowside scenario (SCENARIOS.md) for S, S3, S2: trim, rider,
-//!   brake, steering lock, the run, its summary, CSV and plots.
+//!   brake, steering lock, the run, its summary, CSV and plots;
+//! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots.
 #![warn(missing_docs)]
 
 pub mod error;
 pub mod lowside;
+pub mod modes;
 
 pub use error::{Error, Result};

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use motodyn::lowside;
+use motodyn::{lowside, modes};
 use motodyn_model::models::AnyModel;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, Integrator, Outcome, Settings, Trajectory, simulate};
@@ -32,7 +32,7 @@ enum Command {
     },
     /// Print one right-hand side dx/dt = f(x, u) as JSON.
     Rhs {
-        /// Model: s, s3, s2 or s1.
+        /// Model: s, s3, s2, s1 or benchmark.
         #[arg(long)]
         model: String,
         /// State as a JSON array (13 entries; 8 for s1), or `straight:V[:PHI]`.
@@ -50,7 +50,7 @@ enum Command {
     },
     /// Simulate with constant inputs and write a CSV (states, pose, inputs, slips).
     Simulate {
-        /// Model: s, s3, s2 or s1.
+        /// Model: s, s3, s2, s1 or benchmark.
         #[arg(long)]
         model: String,
         /// Initial state as a JSON array, or `straight:V[:PHI]` (straight running at V m/s,
@@ -88,6 +88,29 @@ enum Command {
         #[arg(long, default_value_t = 89.0)]
         fall_deg: f64,
         /// Output CSV file.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Eigen-analysis across speed: modes named (weave, wobble, capsize, ...) and
+    /// tracked, critical speeds; modes.json, modes.csv, report.txt and plots into DIR.
+    Modes {
+        /// Model: s1, s, s3, s2 or benchmark.
+        #[arg(long)]
+        model: String,
+        /// Speeds FROM:TO:STEP (m/s).
+        #[arg(long)]
+        speeds: String,
+        /// Roll angle (deg) of the steady turn at each speed (s, s3, s2 only).
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        roll: f64,
+        /// Parameter file (TOML); the default set if absent.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Speeds (m/s) for the mode-shape charts, comma separated; the first,
+        /// middle and last of the sweep if absent.
+        #[arg(long, value_delimiter = ',')]
+        shapes_at: Option<Vec<f64>>,
+        /// Output directory.
         #[arg(long)]
         out: PathBuf,
     },
@@ -272,7 +295,9 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 AnyModel::Benchmark(b) => {
                     if trw != 0.0 {
-                        bail!("the benchmark bicycle's inputs are roll and steer torques; --trw is not accepted (--tau is the steer torque)");
+                        bail!(
+                            "the benchmark bicycle's inputs are roll and steer torques; --trw is not accepted (--tau is the steer torque)"
+                        );
                     }
                     let x0 = fixed::<4>("state", &x)?;
                     let tr = simulate(
@@ -287,6 +312,35 @@ fn run(cli: Cli) -> Result<()> {
                 }
             };
             println!("{summary}; wrote {}", out.display());
+            Ok(())
+        }
+        Command::Modes {
+            model,
+            speeds,
+            roll,
+            params,
+            shapes_at,
+            out,
+        } => {
+            let kind: ModelKind = model.parse()?;
+            let p = load_params(&params)?;
+            let vs = modes::parse_speeds(&speeds).map_err(anyhow::Error::msg)?;
+            let bar = indicatif::ProgressBar::hidden();
+            bar.set_length(vs.len() as u64);
+            let start = std::time::Instant::now();
+            let sweep = modes::run(kind, p, &vs, roll.to_radians(), |done, _| {
+                // Show a bar only for sweeps that take longer than a second.
+                if bar.is_hidden() && start.elapsed().as_secs_f64() > 1.0 {
+                    bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+                }
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            let shapes =
+                shapes_at.unwrap_or_else(|| vec![vs[0], vs[vs.len() / 2], vs[vs.len() - 1]]);
+            let files = modes::write_outputs(&sweep, &out, &shapes)?;
+            print!("{}", modes::report(&sweep));
+            println!("wrote {} files into {}", files.len(), out.display());
             Ok(())
         }
         Command::Lowside {

@@ -198,3 +198,94 @@ fn lowside_writes_the_summary_csvs_and_plots() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn modes_writes_json_csv_report_and_plots() {
+    let dir = std::env::temp_dir().join(format!("motodyn-cli-modes-{}", std::process::id()));
+    let (ok, out, err) = motodyn(&[
+        "modes",
+        "--model",
+        "benchmark",
+        "--speeds",
+        "0:10:0.5",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("critical speeds") && out.contains("weave") && out.contains("4.2924"),
+        "{out}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("modes.json")).unwrap()).unwrap();
+    assert_eq!(json["model"], "benchmark");
+    let pts = json["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 21);
+    let e = &pts[10]["eigenvalues"][0];
+    for key in ["re", "im", "mode", "freq_hz", "damping_ratio"] {
+        assert!(!e[key].is_null(), "{key}");
+    }
+    let crit = json["critical_speeds"].as_array().unwrap();
+    assert!(
+        crit.iter().any(|c| c["mode"] == "weave"
+            && (c["speed"].as_f64().unwrap() - 4.29238253634111).abs() < 1e-9)
+    );
+    assert!(crit.iter().any(|c| c["mode"] == "capsize"
+        && (c["speed"].as_f64().unwrap() - 6.02426201538837).abs() < 1e-9));
+    for f in [
+        "modes.csv",
+        "report.txt",
+        "root_locus.png",
+        "root_locus.svg",
+        "modes_vs_speed.png",
+        "shape_weave.svg",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // S in a 20 deg turn, and the errors.
+    let (ok, out, err) = motodyn(&[
+        "modes",
+        "--model",
+        "s",
+        "--speeds",
+        "20:40:10",
+        "--roll",
+        "-20",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok && out.contains("roll -20.0 deg"), "{out}{err}");
+    let (ok, _, err) = motodyn(&[
+        "modes",
+        "--model",
+        "s1",
+        "--speeds",
+        "20:40:10",
+        "--roll",
+        "10",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("straight running"), "{err}");
+    let (ok, _, err) = motodyn(&[
+        "modes",
+        "--model",
+        "s",
+        "--speeds",
+        "20:10:1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("TO must not be below FROM"), "{err}");
+    let (ok, _, err) = motodyn(&[
+        "modes",
+        "--model",
+        "x",
+        "--speeds",
+        "1:2:1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("unknown model"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -100,6 +100,66 @@ pub struct Panel {
     pub bands: Vec<(f64, f64)>,
     /// Fixed y range instead of the data's.
     pub y_range: Option<(f64, f64)>,
+    /// Scatter points with a colour each.
+    pub markers: Vec<Markers>,
+    /// Text at data coordinates.
+    pub notes: Vec<(f64, f64, String)>,
+    /// Grouped bars over categories (the x axis then counts categories).
+    pub bars: Option<Bars>,
+    /// A horizontal line at this y (e.g. zero).
+    pub hline: Option<f64>,
+}
+
+/// Scatter points, each with its colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Markers {
+    /// x values.
+    pub x: Vec<f64>,
+    /// y values.
+    pub y: Vec<f64>,
+    /// One colour per point.
+    pub colors: Vec<RGBColor>,
+    /// Radius in pixels.
+    pub size: u32,
+}
+
+/// Grouped bars: for each category, one bar per group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bars {
+    /// Category names (x tick labels).
+    pub categories: Vec<String>,
+    /// Groups: legend label and one value per category.
+    pub groups: Vec<(String, Vec<f64>)>,
+}
+
+/// A perceptually ordered colour for `t` in [0, 1] (viridis, by linear interpolation
+/// of nine control points).
+pub fn colormap(t: f64) -> RGBColor {
+    const C: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * (C.len() - 1) as f64;
+    let k = (x.floor() as usize).min(C.len() - 2);
+    let f = x - k as f64;
+    let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * f).round() as u8;
+    RGBColor(
+        mix(C[k].0, C[k + 1].0),
+        mix(C[k].1, C[k + 1].1),
+        mix(C[k].2, C[k + 1].2),
+    )
 }
 
 impl Panel {
@@ -110,7 +170,35 @@ impl Panel {
             series: Vec::new(),
             bands: Vec::new(),
             y_range: None,
+            markers: Vec::new(),
+            notes: Vec::new(),
+            bars: None,
+            hline: None,
         }
+    }
+
+    /// Add scatter points.
+    pub fn markers(mut self, m: Markers) -> Self {
+        self.markers.push(m);
+        self
+    }
+
+    /// Add a text note at `(x, y)`.
+    pub fn note(mut self, x: f64, y: f64, text: impl Into<String>) -> Self {
+        self.notes.push((x, y, text.into()));
+        self
+    }
+
+    /// Grouped bars.
+    pub fn bars(mut self, b: Bars) -> Self {
+        self.bars = Some(b);
+        self
+    }
+
+    /// A horizontal reference line.
+    pub fn hline(mut self, y: f64) -> Self {
+        self.hline = Some(y);
+        self
     }
 
     /// Add a series.
@@ -147,6 +235,8 @@ pub struct Figure {
     pub panel_height: u32,
     /// Same scale on x and y (a trajectory in the ground plane).
     pub equal_aspect: bool,
+    /// Fixed x range instead of the data's.
+    pub x_range: Option<(f64, f64)>,
 }
 
 impl Figure {
@@ -159,7 +249,14 @@ impl Figure {
             width: 1000,
             panel_height: 400,
             equal_aspect: false,
+            x_range: None,
         }
+    }
+
+    /// Fix the x range.
+    pub fn with_x_range(mut self, lo: f64, hi: f64) -> Self {
+        self.x_range = Some((lo, hi));
+        self
     }
 
     /// Add a panel.
@@ -227,24 +324,48 @@ impl Figure {
                     )));
                 }
             }
-            if p.series.iter().all(|s| {
-                !s.x.iter()
-                    .zip(&s.y)
-                    .any(|(x, y)| x.is_finite() && y.is_finite())
-            }) {
+            for m in &p.markers {
+                if m.x.len() != m.y.len() || m.x.len() != m.colors.len() {
+                    return Err(data("markers need as many x, y and colours".into()));
+                }
+            }
+            if let Some(b) = &p.bars
+                && b.groups.iter().any(|(_, v)| v.len() != b.categories.len())
+            {
+                return Err(data("each bar group needs one value per category".into()));
+            }
+            let finite =
+                |x: &[f64], y: &[f64]| x.iter().zip(y).any(|(x, y)| x.is_finite() && y.is_finite());
+            if p.bars.is_none()
+                && !p.series.iter().any(|s| finite(&s.x, &s.y))
+                && !p.markers.iter().any(|m| finite(&m.x, &m.y))
+            {
                 return Err(data(format!("panel `{}` has no finite points", p.y_label)));
             }
         }
         Ok(())
     }
 
-    fn x_range(&self) -> (f64, f64) {
-        let xs = self
-            .panels
-            .iter()
-            .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied()));
+    fn data_x_range(&self) -> (f64, f64) {
+        if let Some(r) = self.x_range {
+            return r;
+        }
+        if let Some(b) = self.panels.iter().find_map(|p| p.bars.as_ref()) {
+            return (-0.5, b.categories.len() as f64 - 0.5);
+        }
+        let xs = self.panels.iter().flat_map(|p| {
+            p.series
+                .iter()
+                .flat_map(|s| s.x.iter().copied())
+                .chain(p.markers.iter().flat_map(|m| m.x.iter().copied()))
+        });
         let (lo, hi) = finite_range(xs);
-        pad_range(lo, hi, 0.0)
+        let pad = if self.panels.iter().any(|p| !p.markers.is_empty()) {
+            0.04
+        } else {
+            0.0
+        };
+        pad_range(lo, hi, pad)
     }
 
     fn draw<DB: DrawingBackend>(
@@ -260,18 +381,34 @@ impl Figure {
             .titled(&self.title, (FONT, 24).into_font().style(FontStyle::Bold))
             .map_err(e)?;
         let areas = root.split_evenly((self.panels.len(), 1));
-        let (x0, x1) = self.x_range();
+        let (x0, x1) = self.data_x_range();
         let last = self.panels.len() - 1;
         for (k, (area, panel)) in areas.iter().zip(&self.panels).enumerate() {
             let (mut y0, mut y1) = match panel.y_range {
                 Some(r) => r,
                 None => {
-                    let ys = panel.series.iter().flat_map(|s| {
-                        s.x.iter()
-                            .zip(&s.y)
-                            .filter(|(x, _)| x.is_finite())
-                            .map(|(_, y)| *y)
-                    });
+                    let in_x = |x: &f64| x.is_finite() && *x >= x0 && *x <= x1;
+                    let ys = panel
+                        .series
+                        .iter()
+                        .flat_map(|s| {
+                            s.x.iter()
+                                .zip(&s.y)
+                                .filter(|(x, _)| in_x(x))
+                                .map(|(_, y)| *y)
+                        })
+                        .chain(panel.markers.iter().flat_map(|m| {
+                            m.x.iter()
+                                .zip(&m.y)
+                                .filter(|(x, _)| in_x(x))
+                                .map(|(_, y)| *y)
+                        }))
+                        .chain(panel.bars.iter().flat_map(|b| {
+                            b.groups
+                                .iter()
+                                .flat_map(|(_, v)| v.iter().copied())
+                                .chain([0.0])
+                        }));
                     let (lo, hi) = finite_range(ys);
                     pad_range(lo, hi, 0.06)
                 }
@@ -304,7 +441,23 @@ impl Figure {
                 .map_err(e)?;
             let (ystep, xstep) = ((y1 - y0) / 10.0, (xb - xa) / 10.0);
             let yfmt = move |v: &f64| tick(*v, ystep);
-            let xfmt = move |v: &f64| tick(*v, xstep);
+            let cats: Vec<String> = panel
+                .bars
+                .as_ref()
+                .map(|b| b.categories.clone())
+                .unwrap_or_default();
+            let xfmt = move |v: &f64| {
+                if cats.is_empty() {
+                    tick(*v, xstep)
+                } else {
+                    let k = v.round();
+                    if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < cats.len() {
+                        cats[k as usize].clone()
+                    } else {
+                        String::new()
+                    }
+                }
+            };
             let mut mesh = chart.configure_mesh();
             mesh.y_label_formatter(&yfmt)
                 .x_label_formatter(&xfmt)
@@ -317,7 +470,53 @@ impl Figure {
             if k == last {
                 mesh.x_desc(self.x_label.as_str());
             }
+            if let Some(b) = &panel.bars {
+                mesh.x_labels(b.categories.len() * 2 + 1).disable_x_mesh();
+            }
             mesh.draw().map_err(e)?;
+            if let Some(yh) = panel.hline {
+                chart
+                    .draw_series(LineSeries::new(
+                        [(xa, yh), (xb, yh)],
+                        RGBColor(90, 90, 90).stroke_width(1),
+                    ))
+                    .map_err(e)?;
+            }
+            if let Some(b) = &panel.bars {
+                let ng = b.groups.len().max(1) as f64;
+                let w = 0.8 / ng;
+                for (g, (label, vals)) in b.groups.iter().enumerate() {
+                    let color = PALETTE[g % PALETTE.len()];
+                    let rects = vals.iter().enumerate().map(move |(c, v)| {
+                        let left = c as f64 - 0.4 + w * g as f64;
+                        Rectangle::new([(left, 0.0), (left + w * 0.92, *v)], color.filled())
+                    });
+                    chart
+                        .draw_series(rects)
+                        .map_err(e)?
+                        .label(label.as_str())
+                        .legend(move |(x, y)| {
+                            Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.filled())
+                        });
+                }
+            }
+            for m in &panel.markers {
+                let size = m.size;
+                let pts =
+                    m.x.iter()
+                        .zip(&m.y)
+                        .zip(&m.colors)
+                        .filter(|((x, y), _)| {
+                            x.is_finite()
+                                && y.is_finite()
+                                && **x >= xa
+                                && **x <= xb
+                                && **y >= y0
+                                && **y <= y1
+                        })
+                        .map(|((x, y), c)| Circle::new((*x, *y), size, c.filled()));
+                chart.draw_series(pts).map_err(e)?;
+            }
             for &(a, b) in &panel.bands {
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
@@ -347,7 +546,18 @@ impl Figure {
                     });
                 }
             }
-            if panel.series.iter().any(|s| !s.label.is_empty()) {
+            for (x, y, text) in &panel.notes {
+                if *x >= xa && *x <= xb && *y >= y0 && *y <= y1 {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            text.clone(),
+                            (*x, *y),
+                            (FONT, 15).into_font(),
+                        )))
+                        .map_err(e)?;
+                }
+            }
+            if panel.series.iter().any(|s| !s.label.is_empty()) || panel.bars.is_some() {
                 chart
                     .configure_series_labels()
                     .label_font((FONT, 15))

@@ -27,9 +27,20 @@ fn benches(c: &mut Criterion) {
     let speeds: Vec<f64> = (0..200).map(|k| 5.0 + 55.0 * k as f64 / 199.0).collect();
     let mut g = c.benchmark_group("sweep");
     g.sample_size(10);
-    g.bench_function("200 speeds of S at 30 deg roll, trims + tracking + critical speeds", |b| {
-        b.iter(|| sweep(black_box(&subject), black_box(&speeds), -0.5235987755982988, |_, _| {}).unwrap())
-    });
+    g.bench_function(
+        "200 speeds of S at 30 deg roll, trims + tracking + critical speeds",
+        |b| {
+            b.iter(|| {
+                sweep(
+                    black_box(&subject),
+                    black_box(&speeds),
+                    -0.5235987755982988,
+                    |_, _| {},
+                )
+                .unwrap()
+            })
+        },
+    );
     g.finish();
 }
 

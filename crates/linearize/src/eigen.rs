@@ -141,7 +141,11 @@ pub fn modes(a: &DMatrix<f64>, scales: &[f64]) -> Result<Vec<Mode>> {
             im: lam.im,
             freq_hz: lam.im.abs() / std::f64::consts::TAU,
             damping_ratio: if mag > 0.0 { -lam.re / mag } else { 0.0 },
-            time_constant_s: if lam.re != 0.0 { -1.0 / lam.re } else { f64::INFINITY },
+            time_constant_s: if lam.re != 0.0 {
+                -1.0 / lam.re
+            } else {
+                f64::INFINITY
+            },
             shape: v,
         });
     }
@@ -174,14 +178,24 @@ mod tests {
         let core = DMatrix::from_row_slice(
             4,
             4,
-            &[-1.0, 0.3, 0.0, 0.1, 0.0, -2.0, 0.5, 0.0, 0.0, 0.0, -3.0, 4.0, 0.0, 0.0, -4.0, -3.0],
+            &[
+                -1.0, 0.3, 0.0, 0.1, 0.0, -2.0, 0.5, 0.0, 0.0, 0.0, -3.0, 4.0, 0.0, 0.0, -4.0, -3.0,
+            ],
         );
         let t = [1e-4, 1.0, 1e4, 1e2];
         let a = DMatrix::from_fn(4, 4, |i, j| t[i] * core[(i, j)] / t[j]);
         let ev = eigenvalues(&a).unwrap();
-        let want = [c64::new(-2.0, 0.0), c64::new(-1.0, 0.0), c64::new(-3.0, -4.0), c64::new(-3.0, 4.0)];
+        let want = [
+            c64::new(-2.0, 0.0),
+            c64::new(-1.0, 0.0),
+            c64::new(-3.0, -4.0),
+            c64::new(-3.0, 4.0),
+        ];
         for w in want {
-            let best = ev.iter().map(|e| (e - w).norm()).fold(f64::INFINITY, f64::min);
+            let best = ev
+                .iter()
+                .map(|e| (e - w).norm())
+                .fold(f64::INFINITY, f64::min);
             assert!(best < 1e-12, "{w}: {best:e} in {ev:?}");
         }
     }
@@ -194,9 +208,19 @@ mod tests {
             let v = nalgebra::DVector::from_vec(m.shape.clone());
             let ac = a.map(|x| c64::new(x, 0.0));
             let r = &ac * &v - &v * m.lambda();
-            assert!(r.norm() < 1e-10 * v.norm() * m.lambda().norm().max(1.0), "{m:?}");
-            let scaled: Vec<f64> = m.shape.iter().zip(&scales).map(|(c, s)| c.norm() / s).collect();
-            let k = (0..3).max_by(|&p, &q| scaled[p].total_cmp(&scaled[q])).unwrap();
+            assert!(
+                r.norm() < 1e-10 * v.norm() * m.lambda().norm().max(1.0),
+                "{m:?}"
+            );
+            let scaled: Vec<f64> = m
+                .shape
+                .iter()
+                .zip(&scales)
+                .map(|(c, s)| c.norm() / s)
+                .collect();
+            let k = (0..3)
+                .max_by(|&p, &q| scaled[p].total_cmp(&scaled[q]))
+                .unwrap();
             assert!(m.shape[k].arg().abs() < 1e-12);
             assert!((m.shape[k].norm() - 1.0).abs() < 1e-12);
             assert!((m.participation(&scales).iter().sum::<f64>() - 1.0).abs() < 1e-12);

@@ -77,7 +77,12 @@ pub struct Discrete {
 }
 
 /// Exact zero-order-hold discretization of `dx/dt = A x + B u + c` for a step `h`.
-pub fn discretize(a: &DMatrix<f64>, b: &DMatrix<f64>, c: Option<&DVector<f64>>, h: f64) -> Discrete {
+pub fn discretize(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: Option<&DVector<f64>>,
+    h: f64,
+) -> Discrete {
     let n = a.nrows();
     let m = b.ncols();
     let mut big = DMatrix::<f64>::zeros(n + m + 1, n + m + 1);

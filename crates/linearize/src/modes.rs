@@ -189,7 +189,11 @@ pub fn assign(cost: &[Vec<f64>]) -> Vec<usize> {
 pub fn track(prev: &[Mode], next: Vec<Mode>, scales: &[f64]) -> Vec<Mode> {
     let cost: Vec<Vec<f64>> = prev
         .iter()
-        .map(|a| next.iter().map(|b| continuation_cost(a, b, scales)).collect())
+        .map(|a| {
+            next.iter()
+                .map(|b| continuation_cost(a, b, scales))
+                .collect()
+        })
         .collect();
     let col = assign(&cost);
     let mut slots: Vec<Option<Mode>> = next.into_iter().map(Some).collect();
@@ -216,7 +220,11 @@ mod tests {
 
     #[test]
     fn assignment_is_optimal_on_a_small_case() {
-        let c = vec![vec![4.0, 1.0, 3.0], vec![2.0, 0.0, 5.0], vec![3.0, 2.0, 2.0]];
+        let c = vec![
+            vec![4.0, 1.0, 3.0],
+            vec![2.0, 0.0, 5.0],
+            vec![3.0, 2.0, 2.0],
+        ];
         let col = assign(&c);
         let total: f64 = col.iter().enumerate().map(|(i, &j)| c[i][j]).sum();
         assert_eq!(total, 5.0);

@@ -139,7 +139,10 @@ impl Subject {
             Self::S1(p) => {
                 straight_only("roll for S1")?;
                 let m = S1::new(p, speed)?;
-                (DMatrix::from_column_slice(NX1, NX1, m.a1().as_slice()), None)
+                (
+                    DMatrix::from_column_slice(NX1, NX1, m.a1().as_slice()),
+                    None,
+                )
             }
             Self::Benchmark => {
                 straight_only("roll for the benchmark")?;
@@ -160,7 +163,12 @@ impl Subject {
                 (a, Some(t))
             }
         };
-        Ok(OperatingPoint { speed, roll, a, trim })
+        Ok(OperatingPoint {
+            speed,
+            roll,
+            a,
+            trim,
+        })
     }
 
     /// The scales used for shapes and tracking.
@@ -304,7 +312,8 @@ fn branch_at(
     let ms = modes(&op.a, scales)?;
     ms.into_iter()
         .min_by(|a, b| {
-            continuation_cost(reference, a, scales).total_cmp(&continuation_cost(reference, b, scales))
+            continuation_cost(reference, a, scales)
+                .total_cmp(&continuation_cost(reference, b, scales))
         })
         .ok_or(LinearizeError::InvalidInput {
             what: "modes at a trial speed",
@@ -320,6 +329,12 @@ fn critical_speeds(subject: &Subject, s: &Sweep) -> Result<Vec<CriticalSpeed>> {
             let (pa, pb) = (&w[0], &w[1]);
             let (ra, rb) = (pa.modes[k].re, pb.modes[k].re);
             if !(ra.signum() != rb.signum() && ra != 0.0 && rb != 0.0) {
+                continue;
+            }
+            // The forward-speed modes: in a turn the trim is quasi-steady (x1 decays
+            // slowly), and these near-zero modes wander about zero with it; their sign
+            // is not a stability boundary.
+            if s.labels[k] == Label::Longitudinal {
                 continue;
             }
             // One report per conjugate pair.

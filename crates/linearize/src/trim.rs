@@ -18,12 +18,15 @@
 //!
 //! Newton's method with the exact 6x6 Jacobian (forward-mode AD through the model's
 //! generic right-hand side, `DualSVec64<6>`) and a backtracking line search on a
-//! scaled residual norm. The first guess is the kinematic turn (`psid = g tan(phi) /
-//! x1`, `delta` from the wheelbase, the lateral force split by the static loads). If
-//! Newton does not converge from it, the trim is continued in roll from straight
-//! running (where `z = 0` is exact) with a secant predictor and step halving; when the
-//! step falls below [`TrimOptions::min_roll_step`] the turn is reported as not
-//! existing, with the largest roll reached ([`LinearizeError::NoSuchTurn`]).
+//! scaled residual norm, inside a continuation in roll from straight running (where
+//! `z = 0` is exact): the first step is predicted by the kinematic turn (`psid = g
+//! tan(phi) / x1`, `delta` from the wheelbase, the lateral force split by the static
+//! loads), later ones by a secant. A step is accepted only if Newton converges near
+//! its prediction, so the trim stays on the branch connected to straight running
+//! (the equations have other solutions: at 5 m/s and 30 deg Newton from the
+//! kinematic guess alone found one with 44 deg of steer). Failed steps are halved;
+//! when the step falls below [`TrimOptions::min_roll_step`] the turn is reported as
+//! not existing, with the largest roll reached ([`LinearizeError::NoSuchTurn`]).
 
 use crate::error::{LinearizeError, Result};
 use motodyn_model::Bike;
@@ -196,6 +199,8 @@ fn residual_jacobian<E: Equations>(eq: &E, z: &[f64; 6]) -> ([f64; 6], SMatrix<f
 struct Scales {
     z: [f64; 6],
     r: [f64; 6],
+    /// How far a continuation step's solution may be from its prediction.
+    trust: [f64; 6],
 }
 
 impl Scales {
@@ -205,6 +210,7 @@ impl Scales {
         Self {
             z: [0.01, 0.1, 0.1 * speed.abs().max(1.0).recip(), 10.0, w, w],
             r: [1.0, 1.0, 1.0, 1.0, w, w],
+            trust: [0.05, 0.5, 0.05, 5.0, 0.15 * w, 0.15 * w],
         }
     }
 
@@ -396,9 +402,6 @@ pub fn steady_turn<B: Bike>(
             rule: "tolerance and smallest roll step must be positive",
         });
     }
-    if let Ok(s) = newton(bike, speed, roll, first_guess(bike, speed, roll), opts) {
-        return Ok(build(bike, speed, roll, &s));
-    }
     continuation(bike, speed, 0.0, [0.0; 6], roll, opts)
 }
 
@@ -411,9 +414,10 @@ pub fn straight<B: Bike>(bike: &B, speed: f64) -> Result<TurnTrim> {
     steady_turn(bike, speed, 0.0, &TrimOptions::default())
 }
 
-/// The turn at `(speed, roll)` starting Newton from a nearby trim `guess` (the
-/// previous point of a sweep in speed or roll); falls back to [`steady_turn`] if that
-/// does not converge.
+/// The turn at `(speed, roll)` starting Newton from a nearby trim `guess` at the same
+/// roll (the previous point of a sweep in speed); falls back to [`steady_turn`]
+/// (continuation in roll from straight running) if Newton does not converge or lands
+/// far from the guess.
 ///
 /// # Errors
 /// As [`steady_turn`].
@@ -424,9 +428,19 @@ pub fn steady_turn_from<B: Bike>(
     guess: &TurnTrim,
     opts: &TrimOptions,
 ) -> Result<TurnTrim> {
-    let z = [guess.delta, guess.y1, guess.psid * guess.speed / speed, guess.tau, guess.yr, guess.yf];
-    if speed.is_finite() && speed > 0.0 && roll.is_finite() {
-        if let Ok(s) = newton(bike, speed, roll, z, opts) {
+    let z = [
+        guess.delta,
+        guess.y1,
+        guess.psid * guess.speed / speed,
+        guess.tau,
+        guess.yr,
+        guess.yf,
+    ];
+    if speed.is_finite() && speed > 0.0 && roll.is_finite() && (roll - guess.roll).abs() < 1e-12 {
+        let scales = Scales::new(bike, speed);
+        if let Ok(s) = newton(bike, speed, roll, z, opts)
+            && near_prediction(&s.z, &z, &scales)
+        {
             return Ok(build(bike, speed, roll, &s));
         }
     }
@@ -459,7 +473,14 @@ pub fn steady_turn_radius<B: Bike>(
     let g = bike.bike().params().loads.g;
     let roll0 = (speed * psid / g).atan();
     let start = steady_turn(bike, speed, roll0, opts)?;
-    let w0 = [start.delta, start.y1, start.roll, start.tau, start.yr, start.yf];
+    let w0 = [
+        start.delta,
+        start.y1,
+        start.roll,
+        start.tau,
+        start.yr,
+        start.yf,
+    ];
     let eq = AtYawRate { bike, speed, psid };
     let scales = Scales::new(bike, speed);
     match solve(&eq, &scales, w0, opts) {
@@ -523,22 +544,35 @@ pub fn continuation<B: Bike>(
         } else {
             r_ok + dir * h
         };
-        let guess = match prev {
+        let guess: [f64; 6] = match prev {
             Some((rp, zp)) if (r_ok - rp).abs() > 0.0 => {
                 let k = (r_try - r_ok) / (r_ok - rp);
                 std::array::from_fn(|i| z_ok[i] + k * (z_ok[i] - zp[i]))
             }
-            _ => z_ok,
+            // First step: the kinematic turn's increment.
+            _ => {
+                let (g1, g0) = (
+                    first_guess(bike, speed, r_try),
+                    first_guess(bike, speed, r_ok),
+                );
+                std::array::from_fn(|i| z_ok[i] + g1[i] - g0[i])
+            }
         };
+        // Accept a solution only near the predictor: with the step halved the
+        // predictor error shrinks, so the branch from straight running is followed
+        // and Newton cannot jump to another branch (a front tyre past its peak, a
+        // steering angle of 45 deg) that also solves the equations.
+        let scales = Scales::new(bike, speed);
+        let near = |z: &[f64; 6]| near_prediction(z, &guess, &scales);
         match newton(bike, speed, r_try, guess, opts) {
-            Ok(s) => {
+            Ok(s) if near(&s.z) => {
                 prev = Some((r_ok, z_ok));
                 r_ok = r_try;
                 z_ok = s.z;
                 last = Some(s);
                 step *= 1.5;
             }
-            Err(_) => {
+            _ => {
                 step *= 0.5;
                 if step < opts.min_roll_step {
                     return Err(LinearizeError::NoSuchTurn {
@@ -551,6 +585,12 @@ pub fn continuation<B: Bike>(
             }
         }
     }
+}
+
+/// A trim solution close enough to its prediction (within a quarter of each
+/// unknown's trust size, [`Scales::trust`]).
+fn near_prediction(z: &[f64; 6], guess: &[f64; 6], scales: &Scales) -> bool {
+    (0..6).all(|i| (z[i] - guess[i]).abs() <= scales.trust[i])
 }
 
 fn not_converged<B: Bike>(bike: &B, speed: f64, roll: f64, f: &Failure) -> LinearizeError {

@@ -5,6 +5,9 @@
 //! 4.29238253634111 m/s, capsize speed 6.02426201538837 m/s). The same digits are
 //! used by the BicycleParameters / DynamicistToolKit test suites.
 
+// The digits are copied as published (14 decimals, trailing zeros included).
+#![allow(clippy::excessive_precision)]
+
 use faer::c64;
 use motodyn_linearize::eigen::eigenvalues;
 use motodyn_linearize::modes::Label;
@@ -14,9 +17,17 @@ use motodyn_model::{ModelKind, Params};
 /// Table 2: per speed 0..=10 m/s, the four eigenvalues (re, im).
 fn table2() -> Vec<Vec<c64>> {
     let capsize = [
-        -3.13164324790656, -3.13423125066578, -3.07158645641514, -2.63366137253667,
-        -1.42944427361326, -0.32286642900409, -0.00406690076970, 0.10268170574766,
-        0.14327879765713, 0.15790184030917, 0.16105338653172,
+        -3.13164324790656,
+        -3.13423125066578,
+        -3.07158645641514,
+        -2.63366137253667,
+        -1.42944427361326,
+        -0.32286642900409,
+        -0.00406690076970,
+        0.10268170574766,
+        0.14327879765713,
+        0.15790184030917,
+        0.16105338653172,
     ];
     let weave = [
         (3.52696170990070, 0.8077402751993),
@@ -31,9 +42,16 @@ fn table2() -> Vec<Vec<c64>> {
         (-3.72016840437287, 10.90681139476287),
     ];
     let castering = [
-        -7.11008014637442, -8.67387984831735, -10.35101467245920, -12.15861426576450,
-        -14.07838969279820, -16.08537123098030, -18.15788466125262, -20.27940894394569,
-        -22.43788559040858, -24.62459635017404,
+        -7.11008014637442,
+        -8.67387984831735,
+        -10.35101467245920,
+        -12.15861426576450,
+        -14.07838969279820,
+        -16.08537123098030,
+        -18.15788466125262,
+        -20.27940894394569,
+        -22.43788559040858,
+        -24.62459635017404,
     ];
     let mut t = vec![vec![
         c64::new(-3.13164324790656, 0.0),
@@ -62,9 +80,15 @@ fn eigenvalues_match_table_2_to_1e_10() {
         let got = eigenvalues(&op.a).unwrap();
         assert_eq!(got.len(), 4);
         for w in want {
-            let d = got.iter().map(|g| (g - w).norm()).fold(f64::INFINITY, f64::min);
+            let d = got
+                .iter()
+                .map(|g| (g - w).norm())
+                .fold(f64::INFINITY, f64::min);
             worst = worst.max(d);
-            assert!(d < 1e-10, "v = {v}: {w} not found, nearest at {d:e}: {got:?}");
+            assert!(
+                d < 1e-10,
+                "v = {v}: {w} not found, nearest at {d:e}: {got:?}"
+            );
         }
     }
     println!("largest deviation from Table 2: {worst:e}");
@@ -79,16 +103,41 @@ fn weave_and_capsize_speeds_match_the_published_values_to_1e_10() {
     let mut names = s.labels.clone();
     names.sort();
     names.dedup();
-    assert_eq!(names, vec![Label::Weave, Label::Capsize, Label::Castering], "{:?}", s.labels);
-    let weave: Vec<_> = s.critical.iter().filter(|c| c.mode == Label::Weave).collect();
-    let capsize: Vec<_> = s.critical.iter().filter(|c| c.mode == Label::Capsize).collect();
+    assert_eq!(
+        names,
+        vec![Label::Weave, Label::Capsize, Label::Castering],
+        "{:?}",
+        s.labels
+    );
+    let weave: Vec<_> = s
+        .critical
+        .iter()
+        .filter(|c| c.mode == Label::Weave)
+        .collect();
+    let capsize: Vec<_> = s
+        .critical
+        .iter()
+        .filter(|c| c.mode == Label::Capsize)
+        .collect();
     println!("critical speeds: {:?}", s.critical);
     assert_eq!(weave.len(), 1, "{:?}", s.critical);
     assert_eq!(capsize.len(), 1, "{:?}", s.critical);
     // Weave stabilizes at v_w, capsize destabilizes at v_c.
     assert!(!weave[0].destabilizing && capsize[0].destabilizing);
-    assert!((weave[0].speed - 4.29238253634111).abs() < 1e-10, "{}", weave[0].speed);
-    assert!((capsize[0].speed - 6.02426201538837).abs() < 1e-10, "{}", capsize[0].speed);
+    assert!(
+        (weave[0].speed - 4.29238253634111).abs() < 1e-10,
+        "{}",
+        weave[0].speed
+    );
+    assert!(
+        (capsize[0].speed - 6.02426201538837).abs() < 1e-10,
+        "{}",
+        capsize[0].speed
+    );
     // At the weave speed the weave is a pure oscillation of 3.43503384866144 rad/s.
-    assert!((weave[0].im - 3.43503384866144).abs() < 1e-8, "{}", weave[0].im);
+    assert!(
+        (weave[0].im - 3.43503384866144).abs() < 1e-8,
+        "{}",
+        weave[0].im
+    );
 }

@@ -10,11 +10,17 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 
 /// Typical size of each state, for the step and the comparison.
-const SCALE: [f64; NX] = [0.1, 0.1, 10.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 1e3, 1e3, 1e3, 1e3];
+const SCALE: [f64; NX] = [
+    0.1, 0.1, 10.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 1e3, 1e3, 1e3, 1e3,
+];
 
 /// Central differences, step 1e-6 of the state's typical size (truncation ~1e-12,
 /// rounding ~1e-10 of the row).
-fn fd<M: Model<NX, NU>>(m: &M, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+fn fd<M: Model<NX, NU>>(
+    m: &M,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
     let mut a = SMatrix::<f64, NX, NX>::zeros();
     for j in 0..NX {
         let h = 1e-6 * SCALE[j];
@@ -36,7 +42,11 @@ fn fd<M: Model<NX, NU>>(m: &M, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> (S
 
 /// Entry (i, j) agrees to 1e-6 of the row's largest typical contribution
 /// `max_k |A_ik| scale_k` (in the units of the row), measured per unit of state j.
-fn check<M: Model<NX, NU>>(m: &M, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> std::result::Result<(), TestCaseError> {
+fn check<M: Model<NX, NU>>(
+    m: &M,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+) -> std::result::Result<(), TestCaseError> {
     let l = linearize(m, x, u);
     let (a, b) = fd(m, x, u);
     for i in 0..NX {
@@ -47,11 +57,27 @@ fn check<M: Model<NX, NU>>(m: &M, x: &SVector<f64, NX>, u: &SVector<f64, NU>) ->
             .max(1e-9);
         for j in 0..NX {
             let d = (l.a[(i, j)] - a[(i, j)]).abs() * SCALE[j];
-            prop_assert!(d <= 1e-6 * row, "{} A[{}][{}]: AD {} FD {} (row {row})", m.name(), STATE_NAMES[i], STATE_NAMES[j], l.a[(i, j)], a[(i, j)]);
+            prop_assert!(
+                d <= 1e-6 * row,
+                "{} A[{}][{}]: AD {} FD {} (row {row})",
+                m.name(),
+                STATE_NAMES[i],
+                STATE_NAMES[j],
+                l.a[(i, j)],
+                a[(i, j)]
+            );
         }
         for j in 0..NU {
             let d = (l.b[(i, j)] - b[(i, j)]).abs() * 100.0;
-            prop_assert!(d <= 1e-6 * row, "{} B[{}][{}]: AD {} FD {}", m.name(), STATE_NAMES[i], j, l.b[(i, j)], b[(i, j)]);
+            prop_assert!(
+                d <= 1e-6 * row,
+                "{} B[{}][{}]: AD {} FD {}",
+                m.name(),
+                STATE_NAMES[i],
+                j,
+                l.b[(i, j)],
+                b[(i, j)]
+            );
         }
     }
     Ok(())
@@ -59,31 +85,45 @@ fn check<M: Model<NX, NU>>(m: &M, x: &SVector<f64, NX>, u: &SVector<f64, NU>) ->
 
 fn state() -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
     (
-        (-0.9..0.9f64, -0.4..0.4f64, 5.0..60.0f64, -2.0..2.0f64, -1.0..1.0f64, -2.0..2.0f64),
+        (
+            -0.9..0.9f64,
+            -0.4..0.4f64,
+            5.0..60.0f64,
+            -2.0..2.0f64,
+            -1.0..1.0f64,
+            -2.0..2.0f64,
+        ),
         (-3.0..3.0f64, -0.3..0.3f64, -0.3..0.3f64),
-        (-1500.0..1500.0f64, -1500.0..1500.0f64, -1500.0..1500.0f64, -1500.0..1500.0f64),
+        (
+            -1500.0..1500.0f64,
+            -1500.0..1500.0f64,
+            -1500.0..1500.0f64,
+            -1500.0..1500.0f64,
+        ),
         (-20.0..20.0f64, -500.0..300.0f64),
     )
-        .prop_map(|((phi, delta, x1, y1, psid, phid), (deltad, lr, lf), (xr, xf, yr, yf), (tau, trw))| {
-            let s = S::new(Params::default()).unwrap();
-            let mut x = SVector::<f64, NX>::zeros();
-            x[PHI] = phi;
-            x[DELTA] = delta;
-            x[X1] = x1;
-            x[Y1] = y1;
-            x[PSID] = psid;
-            x[PHID] = phid;
-            x[DELTAD] = deltad;
-            let [r, f] = s.rolling_spins(&x);
-            // Spins with longitudinal slips lr, lf around rolling.
-            x[THRD] = r * (1.0 + lr);
-            x[THFD] = f * (1.0 + lf);
-            x[XR] = xr;
-            x[XF] = xf;
-            x[YR] = yr;
-            x[YF] = yf;
-            (x, SVector::<f64, NU>::new(tau, trw))
-        })
+        .prop_map(
+            |((phi, delta, x1, y1, psid, phid), (deltad, lr, lf), (xr, xf, yr, yf), (tau, trw))| {
+                let s = S::new(Params::default()).unwrap();
+                let mut x = SVector::<f64, NX>::zeros();
+                x[PHI] = phi;
+                x[DELTA] = delta;
+                x[X1] = x1;
+                x[Y1] = y1;
+                x[PSID] = psid;
+                x[PHID] = phid;
+                x[DELTAD] = deltad;
+                let [r, f] = s.rolling_spins(&x);
+                // Spins with longitudinal slips lr, lf around rolling.
+                x[THRD] = r * (1.0 + lr);
+                x[THFD] = f * (1.0 + lf);
+                x[XR] = xr;
+                x[XF] = xf;
+                x[YR] = yr;
+                x[YF] = yf;
+                (x, SVector::<f64, NU>::new(tau, trw))
+            },
+        )
 }
 
 proptest! {
@@ -126,7 +166,11 @@ fn discrete_affine_model_predicts_a_short_step_to_third_order() {
         let us = nalgebra::DVector::from_column_slice(u.as_slice());
         let pred = &d.ad * &xs + &d.bd * &us + &d.cd;
         let settings = Settings {
-            integrator: Integrator::Dopri5 { rtol: 1e-13, atol: 1e-13, h_max: 1e-5 },
+            integrator: Integrator::Dopri5 {
+                rtol: 1e-13,
+                atol: 1e-13,
+                h_max: 1e-5,
+            },
             t_end: h,
             output_dt: h,
             fall_angle: None,
@@ -134,12 +178,19 @@ fn discrete_affine_model_predicts_a_short_step_to_third_order() {
         };
         let tr = simulate(&s, &x, [0.0; 3], &ConstantInput(u), &settings).unwrap();
         let truth = tr.x.last().unwrap();
-        let err = (0..NX).map(|i| (pred[i] - truth[i]).abs() / SCALE[i]).fold(0.0, f64::max);
-        let change = (0..NX).map(|i| (truth[i] - x[i]).abs() / SCALE[i]).fold(0.0, f64::max);
+        let err = (0..NX)
+            .map(|i| (pred[i] - truth[i]).abs() / SCALE[i])
+            .fold(0.0, f64::max);
+        let change = (0..NX)
+            .map(|i| (truth[i] - x[i]).abs() / SCALE[i])
+            .fold(0.0, f64::max);
         println!("h = {h}: scaled error {err:e}, scaled change {change:e}");
         assert!(err < 3e-3 * change, "h {h}: {err:e} vs change {change:e}");
         errs.push(err);
     }
     let ratio = errs[1] / errs[0];
-    assert!((6.0..10.0).contains(&ratio), "error ratio {ratio} for a doubled step");
+    assert!(
+        (6.0..10.0).contains(&ratio),
+        "error ratio {ratio} for a doubled step"
+    );
 }

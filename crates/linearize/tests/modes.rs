@@ -1,10 +1,10 @@
 //! Modes of the motorcycle: S1 and S, named and tracked across speed.
 
+use motodyn_linearize::LinearizeError;
 use motodyn_linearize::jacobian::linearize;
 use motodyn_linearize::modes::Label;
 use motodyn_linearize::sweep::{Subject, Sweep, sweep};
 use motodyn_linearize::trim::straight;
-use motodyn_linearize::LinearizeError;
 use motodyn_model::state::*;
 use motodyn_model::{ModelKind, Params, S, S1};
 
@@ -57,31 +57,65 @@ fn s1_wobble_weave_and_capsize_across_10_to_60_mps() {
     let mut last_weave = 0.0;
     for p in &s.points {
         let f = p.modes[wobble].freq_hz;
-        assert!((5.0..=12.0).contains(&f), "wobble {f} Hz at {} m/s", p.speed);
+        assert!(
+            (5.0..=12.0).contains(&f),
+            "wobble {f} Hz at {} m/s",
+            p.speed
+        );
         let fw = p.modes[weave].freq_hz;
-        assert!(fw > last_weave, "weave {fw} Hz at {} m/s after {last_weave}", p.speed);
+        assert!(
+            fw > last_weave,
+            "weave {fw} Hz at {} m/s after {last_weave}",
+            p.speed
+        );
         last_weave = fw;
         assert!(p.modes[capsize].im == 0.0);
         // Labels stable: every point of the named tracks gets the track's name.
-        for (k, name) in [(wobble, Label::Wobble), (weave, Label::Weave), (capsize, Label::Capsize)] {
+        for (k, name) in [
+            (wobble, Label::Wobble),
+            (weave, Label::Weave),
+            (capsize, Label::Capsize),
+        ] {
             assert_eq!(p.point_labels[k], name, "track {k} at {} m/s", p.speed);
         }
     }
-    let (w10, w60) = (s.points[0].modes[weave].freq_hz, s.points.last().unwrap().modes[weave].freq_hz);
-    println!("weave {w10:.3} Hz at 10 m/s -> {w60:.3} Hz at 60 m/s; critical: {:?}", s.critical);
+    let (w10, w60) = (
+        s.points[0].modes[weave].freq_hz,
+        s.points.last().unwrap().modes[weave].freq_hz,
+    );
+    println!(
+        "weave {w10:.3} Hz at 10 m/s -> {w60:.3} Hz at 60 m/s; critical: {:?}",
+        s.critical
+    );
 }
 
 #[test]
 fn s_straight_running_sweep_trims_everywhere_and_matches_s1() {
     let p = Params::default();
     let vs = speeds(10.0, 60.0, 2.5);
-    let s = sweep(&Subject::new(ModelKind::S, p.clone()).unwrap(), &vs, 0.0, |_, _| {}).unwrap();
-    let s1 = sweep(&Subject::new(ModelKind::S1, p).unwrap(), &vs, 0.0, |_, _| {}).unwrap();
+    let s = sweep(
+        &Subject::new(ModelKind::S, p.clone()).unwrap(),
+        &vs,
+        0.0,
+        |_, _| {},
+    )
+    .unwrap();
+    let s1 = sweep(
+        &Subject::new(ModelKind::S1, p).unwrap(),
+        &vs,
+        0.0,
+        |_, _| {},
+    )
+    .unwrap();
     for label in [Label::Wobble, Label::Weave, Label::Capsize] {
         let (k, k1) = (one(&s, label), one(&s1, label));
         for (a, b) in s.points.iter().zip(&s1.points) {
             let (la, lb) = (a.modes[k].lambda(), b.modes[k1].lambda());
-            assert!((la - lb).norm() < 1e-8 * lb.norm().max(1.0), "{label} at {}: {la} vs {lb}", a.speed);
+            assert!(
+                (la - lb).norm() < 1e-8 * lb.norm().max(1.0),
+                "{label} at {}: {la} vs {lb}",
+                a.speed
+            );
             assert!(a.trim.as_ref().unwrap().residual < 1e-9);
         }
     }
@@ -101,7 +135,11 @@ fn cornering_sweep_trims_along_the_speed_and_names_the_modes() {
     let wobble = one(&s, Label::Wobble);
     let weave = one(&s, Label::Weave);
     for p in &s.points {
-        assert!((4.5..=12.0).contains(&p.modes[wobble].freq_hz), "{}", p.modes[wobble].freq_hz);
+        assert!(
+            (4.5..=12.0).contains(&p.modes[wobble].freq_hz),
+            "{}",
+            p.modes[wobble].freq_hz
+        );
         assert!(p.modes[weave].freq_hz < 4.5);
     }
 }
@@ -112,9 +150,15 @@ fn a_sweep_into_an_impossible_turn_returns_the_typed_error() {
     let subject = Subject::new(ModelKind::S, Params::paper_load()).unwrap();
     match sweep(&subject, &[20.0, 40.0], (-40f64).to_radians(), |_, _| {}) {
         Err(LinearizeError::NoSuchTurn { speed, .. }) => assert_eq!(speed, 20.0),
-        other => panic!("expected NoSuchTurn, got {:?}", other.map(|s| s.points.len())),
+        other => panic!(
+            "expected NoSuchTurn, got {:?}",
+            other.map(|s| s.points.len())
+        ),
     }
     // S1 has no roll.
     let s1 = Subject::new(ModelKind::S1, Params::default()).unwrap();
-    assert!(matches!(sweep(&s1, &[20.0], 0.3, |_, _| {}), Err(LinearizeError::InvalidInput { .. })));
+    assert!(matches!(
+        sweep(&s1, &[20.0], 0.3, |_, _| {}),
+        Err(LinearizeError::InvalidInput { .. })
+    ));
 }

@@ -194,3 +194,20 @@ fn bad_arguments_are_typed_errors() {
         }
     }
 }
+
+/// At 5 m/s and 30 deg (a 4.4 m turn) the equations have a second solution with 44
+/// deg of steer and 46 N m of torque, which Newton from the kinematic guess alone
+/// found. Continuation in roll keeps the trim on the branch from straight running:
+/// the steer is near the kinematic wheelbase / radius.
+#[test]
+fn tight_turns_stay_on_the_branch_from_straight_running() {
+    let (s, _, _) = models(&Params::default());
+    let t = turn(&s, 5.0, -30.0).unwrap();
+    check_trim(&s, &t);
+    let kinematic = -1.4 * t.psid.abs() / 5.0 / 0.4715f64.cos();
+    assert!(
+        t.delta.abs() < 0.4 && (t.delta / kinematic - 1.0).abs() < 0.25,
+        "{t:?} vs {kinematic}"
+    );
+    assert!(t.tau.abs() < 5.0, "{}", t.tau);
+}

@@ -115,11 +115,9 @@ impl Benchmark {
                 rule: "must be finite (m/s)",
             });
         }
-        let minv = mat(&matrices.m)
-            .try_inverse()
-            .ok_or(ModelError::Singular {
-                what: "benchmark mass matrix M",
-            })?;
+        let minv = mat(&matrices.m).try_inverse().ok_or(ModelError::Singular {
+            what: "benchmark mass matrix M",
+        })?;
         let damp = minv * mat(&matrices.c1) * v;
         let stiff = minv * (mat(&matrices.k0) * matrices.g + mat(&matrices.k2) * (v * v));
         Ok(Self {
