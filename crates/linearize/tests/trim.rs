@@ -211,3 +211,33 @@ fn tight_turns_stay_on_the_branch_from_straight_running() {
     );
     assert!(t.tau.abs() < 5.0, "{}", t.tau);
 }
+
+/// The turn of a given radius: the same turn as the one at its roll.
+#[test]
+fn turn_of_a_given_radius_is_the_turn_at_its_roll() {
+    use motodyn_linearize::trim::steady_turn_radius;
+    let (s, _, _) = models(&Params::default());
+    let at_roll = turn(&s, 30.0, -30.0).unwrap();
+    let radius = at_roll.speed / at_roll.psid;
+    let r = steady_turn_radius(&s, 30.0, radius, &TrimOptions::default()).unwrap();
+    check_trim(&s, &r);
+    assert!((r.psid - at_roll.psid).abs() < 1e-12);
+    assert!(
+        (r.roll - at_roll.roll).abs() < 1e-9,
+        "{} vs {}",
+        r.roll,
+        at_roll.roll
+    );
+    assert!((r.delta - at_roll.delta).abs() < 1e-9 && (r.tau - at_roll.tau).abs() < 1e-6);
+    assert!((r.radius() - radius).abs() < 1e-9);
+    // A 50 m turn at 30 m/s needs 61.5 deg by the point-mass estimate: too steep
+    // for the tyres (peak 1 g), no such turn.
+    assert!(matches!(
+        steady_turn_radius(&s, 30.0, -50.0, &TrimOptions::default()),
+        Err(LinearizeError::NoSuchTurn { .. })
+    ));
+    assert!(matches!(
+        steady_turn_radius(&s, 30.0, 0.5, &TrimOptions::default()),
+        Err(LinearizeError::InvalidInput { .. })
+    ));
+}
