@@ -11,6 +11,9 @@ pub enum Error {
     /// From the trim / linearization.
     #[error(transparent)]
     Linearize(#[from] motodyn_linearize::LinearizeError),
+    /// From the controller.
+    #[error(transparent)]
+    Mpc(#[from] motodyn_mpc::MpcError),
     /// From the reports and plots.
     #[error(transparent)]
     Analysis(#[from] motodyn_analysis::AnalysisError),

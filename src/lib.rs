@@ -6,11 +6,13 @@
 //!
 //! - [`lowside`]: the lowside scenario (SCENARIOS.md) for S, S3, S2: trim, rider,
 //!   brake, steering lock, the run, its summary, CSV and plots;
-//! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots.
+//! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots;
+//! - [`mpc`]: the controller study (rider, fixed cap, MPC on plants S3 and S).
 #![warn(missing_docs)]
 
 pub mod error;
 pub mod lowside;
 pub mod modes;
+pub mod mpc;
 
 pub use error::{Error, Result};

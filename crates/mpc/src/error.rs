@@ -1,0 +1,57 @@
+//! Errors of the MPC crate.
+
+use thiserror::Error;
+
+/// What can go wrong building or running the controller.
+#[derive(Debug, Error)]
+pub enum MpcError {
+    /// A vector or matrix of the wrong size.
+    #[error("{what}: expected {expected}, got {got}")]
+    Dimension {
+        /// What.
+        what: &'static str,
+        /// Expected size.
+        expected: usize,
+        /// Actual size.
+        got: usize,
+    },
+    /// Clarabel refused the problem or an update.
+    #[error("QP solver: {0}")]
+    Solver(String),
+    /// A controller setting out of range.
+    #[error("controller setting `{field}` = {value}: {rule}")]
+    InvalidSetting {
+        /// Dotted field name.
+        field: &'static str,
+        /// Value.
+        value: f64,
+        /// Rule.
+        rule: &'static str,
+    },
+    /// A controller file could not be read.
+    #[error("cannot read controller file {path}: {source}")]
+    Io {
+        /// Path.
+        path: String,
+        /// Underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A controller file is not valid TOML for the settings.
+    #[error("controller file {path}: {message}")]
+    Parse {
+        /// Path.
+        path: String,
+        /// Parser message.
+        message: String,
+    },
+    /// From the model crate.
+    #[error(transparent)]
+    Model(#[from] motodyn_model::ModelError),
+    /// From the linearize crate.
+    #[error(transparent)]
+    Linearize(#[from] motodyn_linearize::LinearizeError),
+}
+
+/// Result alias.
+pub type Result<T, E = MpcError> = std::result::Result<T, E>;

@@ -1,0 +1,698 @@
+//! The MPC quadratic program in sparse form, built once and updated in place.
+//!
+//! Decision vector (scaled, `x = Sx x~`, `u = Su u~`):
+//! `z = [u_0 .. u_{N-1}, x_1 .. x_N, s_1 .. s_N]`, with `n_soft` slacks per step.
+//!
+//! Cost: `sum_k (x_k - x_ref)' Q (x_k - x_ref) + sum_k sum_j w_j (g_j x_k - t_j)^2
+//! + sum_k (u_k - u_ref)' R (u_k - u_ref) + sum_k (u_k - u_{k-1})' Rd (u_k - u_{k-1})
+//! + sum_k (rho1 1's_k + rho2 s_k's_k)`, with `u_{-1}` the input applied last.
+//!
+//! Constraints, `A z + s = b` with Clarabel's cones:
+//! - equalities (zero cone): `x_{k+1} = Ad x_k + Bd u_k + cd`, `x_0` given;
+//! - inequalities (non-negative cone): `lo <= u_k <= hi`;
+//!   `|u_k - u_{k-1}| <= rate` for inputs with a finite rate limit;
+//!   soft rows `lo_j - s <= g_j x_k <= hi_j + s`, `s >= 0`.
+//!
+//! Every row is divided by a scale (the state's for dynamics rows) so the KKT system
+//! is well conditioned. The sparsity is fixed when the solver is built: the `Ad`,
+//! `Bd` blocks and the soft-row gradients are dense, explicit zeros are kept, and each
+//! step only overwrites values (`update_P`, `update_q`, `update_A`, `update_b`): no
+//! allocation in the loop after setup, presolve off.
+
+use crate::error::{MpcError, Result};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{DMatrix, DVector};
+
+/// Sizes and scales: fixed for the life of a solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpShape {
+    /// States.
+    pub nx: usize,
+    /// Inputs.
+    pub nu: usize,
+    /// Horizon (steps).
+    pub n: usize,
+    /// Soft rows per step.
+    pub n_soft: usize,
+    /// Output costs per step.
+    pub n_out: usize,
+    /// Which inputs have a rate limit.
+    pub rate_limited: Vec<bool>,
+    /// Per soft row, the states its gradient may depend on (the pattern).
+    pub soft_masks: Vec<Vec<bool>>,
+    /// Per output cost, the states its gradient may depend on.
+    pub output_masks: Vec<Vec<bool>>,
+    /// States with a (diagonal) weight.
+    pub weighted: Vec<bool>,
+    /// Typical size of each state.
+    pub x_scale: Vec<f64>,
+    /// Typical size of each input.
+    pub u_scale: Vec<f64>,
+    /// Clarabel's gap and feasibility tolerances.
+    pub tol: f64,
+}
+
+/// A soft constraint row on the state: `lo <= g x <= hi`, relaxed by a slack.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SoftRow {
+    /// Gradient over the states.
+    pub g: Vec<f64>,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+    /// Typical size of `g x` (row scaling).
+    pub scale: f64,
+}
+
+/// An output cost `w (g x - target)^2`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputCost {
+    /// Gradient over the states.
+    pub g: Vec<f64>,
+    /// Target.
+    pub target: f64,
+    /// Weight.
+    pub weight: f64,
+}
+
+/// Values of one step's QP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpData {
+    /// `x+ = Ad x + Bd u + cd`.
+    pub ad: DMatrix<f64>,
+    /// Input matrix.
+    pub bd: DMatrix<f64>,
+    /// Affine term.
+    pub cd: DVector<f64>,
+    /// Current state.
+    pub x0: DVector<f64>,
+    /// State weights (diagonal).
+    pub q: Vec<f64>,
+    /// State reference.
+    pub x_ref: Vec<f64>,
+    /// Output costs (`n_out`).
+    pub outputs: Vec<OutputCost>,
+    /// Input weights (diagonal).
+    pub r: Vec<f64>,
+    /// Input reference.
+    pub u_ref: Vec<f64>,
+    /// Input-rate weights (diagonal).
+    pub rd: Vec<f64>,
+    /// The input applied last (`u_{-1}`).
+    pub u_prev: Vec<f64>,
+    /// Input lower bounds.
+    pub u_lo: Vec<f64>,
+    /// Input upper bounds.
+    pub u_hi: Vec<f64>,
+    /// Rate limits per step (for the rate-limited inputs).
+    pub rate: Vec<f64>,
+    /// Soft rows (`n_soft`), the same for every step.
+    pub soft: Vec<SoftRow>,
+    /// Linear slack penalty.
+    pub rho1: f64,
+    /// Quadratic slack penalty.
+    pub rho2: f64,
+}
+
+/// The solution of one QP.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpSolution {
+    /// Solver status.
+    pub status: SolverStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Planned inputs `u_0 .. u_{N-1}` (unscaled).
+    pub u: Vec<Vec<f64>>,
+    /// Predicted states `x_1 .. x_N` (unscaled).
+    pub x: Vec<Vec<f64>>,
+    /// Slacks per step.
+    pub slack: Vec<Vec<f64>>,
+}
+
+impl QpSolution {
+    /// A usable solution.
+    pub fn ok(&self) -> bool {
+        matches!(
+            self.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        )
+    }
+}
+
+/// A list of (row, col) slots in a fixed order and their position in CSC storage.
+struct Pattern {
+    rows: usize,
+    cols: usize,
+    entries: Vec<(usize, usize)>,
+    /// Position of entry k in the CSC value array.
+    slot: Vec<usize>,
+}
+
+impl Pattern {
+    fn new(rows: usize, cols: usize, entries: Vec<(usize, usize)>) -> Self {
+        let mut order: Vec<usize> = (0..entries.len()).collect();
+        order.sort_by_key(|&k| (entries[k].1, entries[k].0));
+        let mut slot = vec![0; entries.len()];
+        for (pos, &k) in order.iter().enumerate() {
+            slot[k] = pos;
+        }
+        Self {
+            rows,
+            cols,
+            entries,
+            slot,
+        }
+    }
+
+    fn csc(&self, values: &[f64]) -> CscMatrix<f64> {
+        let mut nz = vec![0.0; values.len()];
+        self.scatter(values, &mut nz);
+        let mut colptr = vec![0usize; self.cols + 1];
+        for &(_, c) in &self.entries {
+            colptr[c + 1] += 1;
+        }
+        for c in 0..self.cols {
+            colptr[c + 1] += colptr[c];
+        }
+        let mut rowval = vec![0usize; self.entries.len()];
+        for (k, &(r, _)) in self.entries.iter().enumerate() {
+            rowval[self.slot[k]] = r;
+        }
+        CscMatrix::new(self.rows, self.cols, colptr, rowval, nz)
+    }
+
+    fn scatter(&self, values: &[f64], nz: &mut [f64]) {
+        for (k, v) in values.iter().enumerate() {
+            nz[self.slot[k]] = *v;
+        }
+    }
+}
+
+/// Index helpers for the decision vector.
+#[derive(Debug, Clone, Copy)]
+struct Ix {
+    nx: usize,
+    nu: usize,
+    n: usize,
+    ns: usize,
+}
+
+impl Ix {
+    fn u(&self, k: usize, i: usize) -> usize {
+        k * self.nu + i
+    }
+    /// State x_{k} for k = 1..=n.
+    fn x(&self, k: usize, i: usize) -> usize {
+        self.n * self.nu + (k - 1) * self.nx + i
+    }
+    fn s(&self, k: usize, j: usize) -> usize {
+        self.n * (self.nu + self.nx) + (k - 1) * self.ns + j
+    }
+    fn len(&self) -> usize {
+        self.n * (self.nu + self.nx + self.ns)
+    }
+}
+
+/// The QP with its solver, built once.
+pub struct MpcQp {
+    shape: QpShape,
+    ix: Ix,
+    p_pat: Pattern,
+    a_pat: Pattern,
+    n_eq: usize,
+    m: usize,
+    solver: Option<DefaultSolver<f64>>,
+    // Work buffers, allocated once.
+    p_vals: Vec<f64>,
+    p_nz: Vec<f64>,
+    a_vals: Vec<f64>,
+    a_nz: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl std::fmt::Debug for MpcQp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MpcQp")
+            .field("shape", &self.shape)
+            .field("variables", &self.ix.len())
+            .field("constraints", &self.m)
+            .finish()
+    }
+}
+
+impl MpcQp {
+    /// Build the pattern and the solver for `shape`, with `data` as the first values.
+    ///
+    /// # Errors
+    /// Dimension mismatches ([`MpcError::Dimension`]); Clarabel refusing the problem.
+    pub fn new(shape: QpShape, data: &QpData) -> Result<Self> {
+        check(&shape, data)?;
+        let ix = Ix {
+            nx: shape.nx,
+            nu: shape.nu,
+            n: shape.n,
+            ns: shape.n_soft,
+        };
+        let (nx, nu, n, ns) = (ix.nx, ix.nu, ix.n, ix.ns);
+        // P pattern (upper triangle).
+        let mut pe = Vec::new();
+        for k in 0..n {
+            for i in 0..nu {
+                pe.push((ix.u(k, i), ix.u(k, i)));
+                if k + 1 < n {
+                    pe.push((ix.u(k, i), ix.u(k + 1, i)));
+                }
+            }
+        }
+        let xcost = cost_states(&shape);
+        for k in 1..=n {
+            for &j in &xcost {
+                for &i in xcost.iter().filter(|&&i| i <= j) {
+                    pe.push((ix.x(k, i), ix.x(k, j)));
+                }
+            }
+            for j in 0..ns {
+                pe.push((ix.s(k, j), ix.s(k, j)));
+            }
+        }
+        let nvar = ix.len();
+        let p_pat = Pattern::new(nvar, nvar, pe);
+        // A pattern: rows in order dynamics, input bounds, rate bounds, soft, slack >= 0.
+        let mut ae = Vec::new();
+        let mut row = 0;
+        for k in 1..=n {
+            for i in 0..nx {
+                ae.push((row, ix.x(k, i)));
+                if k > 1 {
+                    for j in 0..nx {
+                        ae.push((row, ix.x(k - 1, j)));
+                    }
+                }
+                for j in 0..nu {
+                    ae.push((row, ix.u(k - 1, j)));
+                }
+                row += 1;
+            }
+        }
+        let n_eq = row;
+        for k in 0..n {
+            for i in 0..nu {
+                ae.push((row, ix.u(k, i)));
+                ae.push((row + 1, ix.u(k, i)));
+                row += 2;
+            }
+        }
+        for k in 0..n {
+            for i in 0..nu {
+                if !shape.rate_limited[i] {
+                    continue;
+                }
+                for sign_row in 0..2 {
+                    ae.push((row + sign_row, ix.u(k, i)));
+                    if k > 0 {
+                        ae.push((row + sign_row, ix.u(k - 1, i)));
+                    }
+                }
+                row += 2;
+            }
+        }
+        for k in 1..=n {
+            for j in 0..ns {
+                for sign_row in 0..2 {
+                    for i in (0..nx).filter(|&i| shape.soft_masks[j][i]) {
+                        ae.push((row + sign_row, ix.x(k, i)));
+                    }
+                    ae.push((row + sign_row, ix.s(k, j)));
+                }
+                row += 2;
+            }
+        }
+        for k in 1..=n {
+            for j in 0..ns {
+                ae.push((row, ix.s(k, j)));
+                row += 1;
+            }
+        }
+        let m = row;
+        let a_pat = Pattern::new(m, nvar, ae);
+        let mut me = Self {
+            p_vals: vec![0.0; p_pat.entries.len()],
+            p_nz: vec![0.0; p_pat.entries.len()],
+            a_vals: vec![0.0; a_pat.entries.len()],
+            a_nz: vec![0.0; a_pat.entries.len()],
+            q: vec![0.0; nvar],
+            b: vec![0.0; m],
+            shape,
+            ix,
+            p_pat,
+            a_pat,
+            n_eq,
+            m,
+            solver: None,
+        };
+        me.fill(data);
+        let p = me.p_pat.csc(&me.p_vals);
+        let a = me.a_pat.csc(&me.a_vals);
+        let cones = [
+            SupportedConeT::ZeroConeT(n_eq),
+            SupportedConeT::NonnegativeConeT(m - n_eq),
+        ];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .max_iter(50)
+            .tol_gap_abs(me.shape.tol)
+            .tol_gap_rel(me.shape.tol)
+            .tol_feas(me.shape.tol)
+            .iterative_refinement_max_iter(2)
+            .build()
+            .map_err(|e| MpcError::Solver(format!("settings: {e}")))?;
+        me.solver = Some(
+            DefaultSolver::new(&p, &me.q, &a, &me.b, &cones, settings)
+                .map_err(|e| MpcError::Solver(format!("setup: {e}")))?,
+        );
+        Ok(me)
+    }
+
+    /// KKT residuals of the last solution, in the scaled variables:
+    /// `(|P x + q + A' y|_inf, |A x + s - b|_inf, s'y)` with the dual `y` and the
+    /// cone slack `s` of Clarabel's form `min 1/2 x'Px + q'x, A x + s = b, s in K`.
+    pub fn kkt_residuals(&self) -> Option<(f64, f64, f64)> {
+        let sol = &self.solver.as_ref()?.solution;
+        let p = self.p_pat.csc(&self.p_vals);
+        let a = self.a_pat.csc(&self.a_vals);
+        let n = self.ix.len();
+        let mut stat = self.q.clone();
+        // P is stored upper triangular: apply it symmetrically.
+        for c in 0..n {
+            for k in p.colptr[c]..p.colptr[c + 1] {
+                let r = p.rowval[k];
+                let v = p.nzval[k];
+                stat[r] += v * sol.x[c];
+                if r != c {
+                    stat[c] += v * sol.x[r];
+                }
+            }
+        }
+        let mut prim: Vec<f64> = sol.s.iter().zip(&self.b).map(|(s, b)| s - b).collect();
+        for c in 0..n {
+            for k in a.colptr[c]..a.colptr[c + 1] {
+                let r = a.rowval[k];
+                stat[c] += a.nzval[k] * sol.z[r];
+                prim[r] += a.nzval[k] * sol.x[c];
+            }
+        }
+        let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let comp: f64 = sol.s.iter().zip(&sol.z).map(|(s, z)| s * z).sum();
+        Some((inf(&stat), inf(&prim), comp))
+    }
+
+    /// The dual of the last solution (one per constraint row, in build order).
+    pub fn duals(&self) -> Option<&[f64]> {
+        self.solver.as_ref().map(|s| s.solution.z.as_slice())
+    }
+
+    /// Number of variables and constraints.
+    pub fn size(&self) -> (usize, usize) {
+        (self.ix.len(), self.m)
+    }
+
+    /// The shape.
+    pub fn shape(&self) -> &QpShape {
+        &self.shape
+    }
+
+    /// Overwrite the values and solve.
+    ///
+    /// # Errors
+    /// Dimension mismatches; Clarabel refusing the update.
+    pub fn solve(&mut self, data: &QpData) -> Result<QpSolution> {
+        check(&self.shape, data)?;
+        self.fill(data);
+        self.p_pat.scatter(&self.p_vals, &mut self.p_nz);
+        self.a_pat.scatter(&self.a_vals, &mut self.a_nz);
+        let up = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
+        let Some(solver) = self.solver.as_mut() else {
+            return Err(MpcError::Solver("the solver was not built".into()));
+        };
+        solver.update_P(&self.p_nz).map_err(up)?;
+        solver.update_A(&self.a_nz).map_err(up)?;
+        solver.update_q(&self.q).map_err(up)?;
+        solver.update_b(&self.b).map_err(up)?;
+        solver.solve();
+        let sol = &solver.solution;
+        let ix = self.ix;
+        let (su, sx) = (&self.shape.u_scale, &self.shape.x_scale);
+        let u = (0..ix.n)
+            .map(|k| (0..ix.nu).map(|i| sol.x[ix.u(k, i)] * su[i]).collect())
+            .collect();
+        let x = (1..=ix.n)
+            .map(|k| (0..ix.nx).map(|i| sol.x[ix.x(k, i)] * sx[i]).collect())
+            .collect();
+        let slack = (1..=ix.n)
+            .map(|k| (0..ix.ns).map(|j| sol.x[ix.s(k, j)]).collect())
+            .collect();
+        Ok(QpSolution {
+            status: sol.status,
+            iterations: sol.iterations,
+            u,
+            x,
+            slack,
+        })
+    }
+
+    /// Fill the value arrays (in pattern order), `q` and `b` from `data`.
+    fn fill(&mut self, d: &QpData) {
+        let ix = self.ix;
+        let (nx, nu, n, ns) = (ix.nx, ix.nu, ix.n, ix.ns);
+        let (sx, su) = (&self.shape.x_scale, &self.shape.u_scale);
+        self.q.iter_mut().for_each(|v| *v = 0.0);
+        // --- P (upper triangle, pattern order) and q. The cost is 1/2 z'Pz + q'z,
+        // so P carries twice the weights.
+        let mut p = 0;
+        for k in 0..n {
+            for i in 0..nu {
+                let rd_next = if k + 1 < n { d.rd[i] } else { 0.0 };
+                self.p_vals[p] = 2.0 * (d.r[i] + d.rd[i] + rd_next) * su[i] * su[i];
+                p += 1;
+                if k + 1 < n {
+                    self.p_vals[p] = -2.0 * d.rd[i] * su[i] * su[i];
+                    p += 1;
+                }
+                let mut lin = -2.0 * d.r[i] * d.u_ref[i];
+                if k == 0 {
+                    lin -= 2.0 * d.rd[i] * d.u_prev[i];
+                }
+                self.q[ix.u(k, i)] = lin * su[i];
+            }
+        }
+        let xcost = cost_states(&self.shape);
+        for k in 1..=n {
+            for &j in &xcost {
+                for &i in xcost.iter().filter(|&&i| i <= j) {
+                    let mut v = if i == j { d.q[i] } else { 0.0 };
+                    for (o, mask) in d.outputs.iter().zip(&self.shape.output_masks) {
+                        if mask[i] && mask[j] {
+                            v += o.weight * o.g[i] * o.g[j];
+                        }
+                    }
+                    self.p_vals[p] = 2.0 * v * sx[i] * sx[j];
+                    p += 1;
+                }
+            }
+            for i in 0..nx {
+                let mut lin = -2.0 * d.q[i] * d.x_ref[i];
+                for (o, mask) in d.outputs.iter().zip(&self.shape.output_masks) {
+                    if mask[i] {
+                        lin -= 2.0 * o.weight * o.target * o.g[i];
+                    }
+                }
+                self.q[ix.x(k, i)] = lin * sx[i];
+            }
+            for j in 0..ns {
+                self.p_vals[p] = 2.0 * d.rho2;
+                p += 1;
+                self.q[ix.s(k, j)] = d.rho1;
+            }
+        }
+        // --- A and b, rows divided by their scales.
+        let mut a = 0;
+        let mut row = 0;
+        for k in 1..=n {
+            for i in 0..nx {
+                let rs = 1.0 / sx[i];
+                self.a_vals[a] = sx[i] * rs;
+                a += 1;
+                if k > 1 {
+                    for j in 0..nx {
+                        self.a_vals[a] = -d.ad[(i, j)] * sx[j] * rs;
+                        a += 1;
+                    }
+                }
+                for j in 0..nu {
+                    self.a_vals[a] = -d.bd[(i, j)] * su[j] * rs;
+                    a += 1;
+                }
+                let mut rhs = d.cd[i];
+                if k == 1 {
+                    for j in 0..nx {
+                        rhs += d.ad[(i, j)] * d.x0[j];
+                    }
+                }
+                self.b[row] = rhs * rs;
+                row += 1;
+            }
+        }
+        for _k in 0..n {
+            for i in 0..nu {
+                // u <= hi, -u <= -lo, in units of the input's scale.
+                self.a_vals[a] = 1.0;
+                self.a_vals[a + 1] = -1.0;
+                a += 2;
+                self.b[row] = d.u_hi[i] / su[i];
+                self.b[row + 1] = -d.u_lo[i] / su[i];
+                row += 2;
+            }
+        }
+        for k in 0..n {
+            let mut ri = 0;
+            for i in 0..nu {
+                if !self.shape.rate_limited[i] {
+                    continue;
+                }
+                let r = d.rate[ri];
+                ri += 1;
+                // u_k - u_{k-1} <= r, -(u_k - u_{k-1}) <= r.
+                self.a_vals[a] = 1.0;
+                a += 1;
+                if k > 0 {
+                    self.a_vals[a] = -1.0;
+                    a += 1;
+                }
+                self.a_vals[a] = -1.0;
+                a += 1;
+                if k > 0 {
+                    self.a_vals[a] = 1.0;
+                    a += 1;
+                }
+                let prev = if k == 0 { d.u_prev[i] / su[i] } else { 0.0 };
+                self.b[row] = r / su[i] + prev;
+                self.b[row + 1] = r / su[i] - prev;
+                row += 2;
+            }
+        }
+        for _k in 1..=n {
+            for (sr, mask) in d.soft.iter().zip(&self.shape.soft_masks) {
+                let rs = 1.0 / sr.scale;
+                // g x - s <= hi;  -g x - s <= -lo.
+                for i in (0..nx).filter(|&i| mask[i]) {
+                    self.a_vals[a] = sr.g[i] * sx[i] * rs;
+                    a += 1;
+                }
+                self.a_vals[a] = -1.0;
+                a += 1;
+                for i in (0..nx).filter(|&i| mask[i]) {
+                    self.a_vals[a] = -sr.g[i] * sx[i] * rs;
+                    a += 1;
+                }
+                self.a_vals[a] = -1.0;
+                a += 1;
+                self.b[row] = sr.hi * rs;
+                self.b[row + 1] = -sr.lo * rs;
+                row += 2;
+            }
+        }
+        for _k in 1..=n {
+            for _j in 0..ns {
+                self.a_vals[a] = -1.0;
+                a += 1;
+                self.b[row] = 0.0;
+                row += 1;
+            }
+        }
+        debug_assert_eq!(a, self.a_vals.len());
+        debug_assert_eq!(p, self.p_vals.len());
+        debug_assert_eq!(row, self.m);
+        let _ = self.n_eq;
+    }
+}
+
+/// States that carry cost (a diagonal weight or an output cost): the P pattern.
+fn cost_states(s: &QpShape) -> Vec<usize> {
+    (0..s.nx)
+        .filter(|&i| s.weighted[i] || s.output_masks.iter().any(|m| m[i]))
+        .collect()
+}
+
+fn check(s: &QpShape, d: &QpData) -> Result<()> {
+    let dim = |what: &'static str, expected: usize, got: usize| {
+        if expected == got {
+            Ok(())
+        } else {
+            Err(MpcError::Dimension {
+                what,
+                expected,
+                got,
+            })
+        }
+    };
+    dim("Ad rows", s.nx, d.ad.nrows())?;
+    dim("Ad columns", s.nx, d.ad.ncols())?;
+    dim("Bd rows", s.nx, d.bd.nrows())?;
+    dim("Bd columns", s.nu, d.bd.ncols())?;
+    dim("cd", s.nx, d.cd.len())?;
+    dim("x0", s.nx, d.x0.len())?;
+    dim("state weights q", s.nx, d.q.len())?;
+    dim("state reference", s.nx, d.x_ref.len())?;
+    dim("input weights r", s.nu, d.r.len())?;
+    dim("input reference", s.nu, d.u_ref.len())?;
+    dim("input-rate weights", s.nu, d.rd.len())?;
+    dim("previous input", s.nu, d.u_prev.len())?;
+    dim("input lower bounds", s.nu, d.u_lo.len())?;
+    dim("input upper bounds", s.nu, d.u_hi.len())?;
+    dim("rate-limit flags", s.nu, s.rate_limited.len())?;
+    dim(
+        "rate limits",
+        s.rate_limited.iter().filter(|r| **r).count(),
+        d.rate.len(),
+    )?;
+    dim("soft rows", s.n_soft, d.soft.len())?;
+    dim("soft-row masks", s.n_soft, s.soft_masks.len())?;
+    dim("output-cost masks", s.n_out, s.output_masks.len())?;
+    dim("weighted-state flags", s.nx, s.weighted.len())?;
+    for m in s.soft_masks.iter().chain(&s.output_masks) {
+        dim("mask length", s.nx, m.len())?;
+    }
+    for i in 0..s.nx {
+        if !s.weighted[i] && d.q[i] != 0.0 {
+            return Err(MpcError::Dimension {
+                what: "a state weight outside the weighted states",
+                expected: 0,
+                got: i,
+            });
+        }
+    }
+    dim("output costs", s.n_out, d.outputs.len())?;
+    dim("state scales", s.nx, s.x_scale.len())?;
+    dim("input scales", s.nu, s.u_scale.len())?;
+    for r in &d.soft {
+        dim("soft-row gradient", s.nx, r.g.len())?;
+    }
+    for o in &d.outputs {
+        dim("output-cost gradient", s.nx, o.g.len())?;
+    }
+    if s.n == 0 {
+        return Err(MpcError::Dimension {
+            what: "horizon",
+            expected: 1,
+            got: 0,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,205 @@
+//! Controller settings: a TOML file beside the scenario (`scenarios/mpc.toml`),
+//! unknown keys rejected, every value validated.
+//!
+//! Weights are given as tolerances: a cost term `((value - reference) / tol)^2`,
+//! so a tolerance says how large a deviation costs as much as one unit.
+
+use crate::error::{MpcError, Result};
+use motodyn_model::ModelKind;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The shipped settings, `scenarios/mpc.toml`.
+pub const MPC_TOML: &str = include_str!("../../../scenarios/mpc.toml");
+
+/// All controller settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpcSettings {
+    /// Timing and model.
+    pub mpc: Timing,
+    /// Cost tolerances.
+    pub tolerances: Tolerances,
+    /// Hard and soft bounds.
+    pub bounds: Bounds,
+}
+
+/// Control rate, horizon, prediction model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Timing {
+    /// Control rate (Hz).
+    pub rate_hz: f64,
+    /// Horizon in prediction steps.
+    pub horizon: usize,
+    /// Prediction step (s); may be longer than the control period.
+    pub prediction_step: f64,
+    /// Prediction model: "s3" or "s2".
+    pub prediction_model: ModelKind,
+}
+
+/// Cost tolerances (a deviation of one tolerance costs 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerances {
+    /// Roll about the turn's roll (rad).
+    pub roll: f64,
+    /// Yaw rate about the turn's (rad/s).
+    pub yaw_rate: f64,
+    /// Rear longitudinal slip about its target (-).
+    pub rear_slip: f64,
+    /// Applied brake about the rider's demand (N m).
+    pub brake: f64,
+    /// Added steering torque (N m).
+    pub tau_add: f64,
+    /// Change of the brake per prediction step (N m).
+    pub brake_rate: f64,
+    /// Change of the added steering torque per prediction step (N m).
+    pub tau_add_rate: f64,
+}
+
+/// Bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bounds {
+    /// |tau_add| limit (N m), hard.
+    pub tau_add_max: f64,
+    /// |d tau_add / dt| limit (N m/s), hard.
+    pub tau_add_rate_max: f64,
+    /// |alpha_eq front| soft limit (rad).
+    pub alpha_eq_front_max: f64,
+    /// Rear lambda soft lower limit (-).
+    pub lambda_rear_min: f64,
+    /// |phi - phi_t| soft limit (rad).
+    pub roll_band: f64,
+    /// Rear lambda target of the slip cost (-).
+    pub lambda_rear_target: f64,
+    /// Linear slack penalty (per unit of the row's scale).
+    pub slack_linear: f64,
+    /// Quadratic slack penalty.
+    pub slack_quadratic: f64,
+}
+
+fn bad(field: &'static str, value: f64, rule: &'static str) -> MpcError {
+    MpcError::InvalidSetting { field, value, rule }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, v, "must be finite and positive"))
+    }
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        Self::from_toml_str(MPC_TOML, "scenarios/mpc.toml")
+            .expect("the shipped controller settings are valid (tested)")
+    }
+}
+
+impl MpcSettings {
+    /// Parse and validate.
+    ///
+    /// # Errors
+    /// [`MpcError::Parse`] (with the key and line), [`MpcError::InvalidSetting`].
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
+        let s: MpcSettings = toml::from_str(text).map_err(|e| MpcError::Parse {
+            path: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Read a file.
+    ///
+    /// # Errors
+    /// As [`MpcSettings::from_toml_str`], plus [`MpcError::Io`].
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| MpcError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The settings as TOML.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("settings serialize")
+    }
+
+    /// Check every rule.
+    ///
+    /// # Errors
+    /// [`MpcError::InvalidSetting`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let m = &self.mpc;
+        positive("mpc.rate_hz", m.rate_hz)?;
+        positive("mpc.prediction_step", m.prediction_step)?;
+        if m.horizon == 0 || m.horizon > 200 {
+            return Err(bad(
+                "mpc.horizon",
+                m.horizon as f64,
+                "must be 1 to 200 steps",
+            ));
+        }
+        if !matches!(
+            m.prediction_model,
+            ModelKind::S3 | ModelKind::S2 | ModelKind::S
+        ) {
+            return Err(bad(
+                "mpc.prediction_model",
+                f64::NAN,
+                "must be s3, s2 or s (a 13-state model)",
+            ));
+        }
+        let t = &self.tolerances;
+        for (f, v) in [
+            ("tolerances.roll", t.roll),
+            ("tolerances.yaw_rate", t.yaw_rate),
+            ("tolerances.rear_slip", t.rear_slip),
+            ("tolerances.brake", t.brake),
+            ("tolerances.tau_add", t.tau_add),
+            ("tolerances.brake_rate", t.brake_rate),
+            ("tolerances.tau_add_rate", t.tau_add_rate),
+        ] {
+            positive(f, v)?;
+        }
+        let b = &self.bounds;
+        if !(b.tau_add_max.is_finite() && b.tau_add_max >= 0.0) {
+            return Err(bad(
+                "bounds.tau_add_max",
+                b.tau_add_max,
+                "must be finite and not negative",
+            ));
+        }
+        positive("bounds.tau_add_rate_max", b.tau_add_rate_max)?;
+        positive("bounds.alpha_eq_front_max", b.alpha_eq_front_max)?;
+        positive("bounds.roll_band", b.roll_band)?;
+        positive("bounds.slack_linear", b.slack_linear)?;
+        positive("bounds.slack_quadratic", b.slack_quadratic)?;
+        if !(b.lambda_rear_min.is_finite() && b.lambda_rear_min < 0.0 && b.lambda_rear_min > -1.0) {
+            return Err(bad(
+                "bounds.lambda_rear_min",
+                b.lambda_rear_min,
+                "must be within (-1, 0)",
+            ));
+        }
+        if !(b.lambda_rear_target.is_finite() && b.lambda_rear_target.abs() < 1.0) {
+            return Err(bad(
+                "bounds.lambda_rear_target",
+                b.lambda_rear_target,
+                "must be within (-1, 1)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Control period (s).
+    pub fn period(&self) -> f64 {
+        1.0 / self.mpc.rate_hz
+    }
+}

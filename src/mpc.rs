@@ -1,0 +1,430 @@
+//! The controller study of SCENARIOS.md ("The controller problem"): rider alone,
+//! the best fixed brake cap, and the MPC, on plant S3 and plant S; `summary.json`,
+//! a table, CSVs and plots.
+
+use crate::error::{Error, Result};
+use motodyn_analysis::plot::{Figure, Panel, Series};
+use motodyn_analysis::table::{Table, signal_unit};
+use motodyn_analysis::text::{TextTable, opt};
+use motodyn_model::ModelKind;
+use motodyn_model::models::SIGNAL_NAMES;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::state::*;
+use motodyn_mpc::closed_loop::{ClosedLoopRun, ControllerKind, run};
+use motodyn_mpc::settings::MpcSettings;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The braking window of the brake impulse ratio (s).
+pub const BRAKE_WINDOW: (f64, f64) = (5.0, 6.5);
+
+/// Median, p99 and max of a list.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Spread {
+    /// Median.
+    pub median: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// Median and max of the iterations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Iterations {
+    /// Median.
+    pub median: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// One run's entry of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Plant model.
+    pub plant: &'static str,
+    /// "rider", "fixed_cap" or "mpc".
+    pub controller: &'static str,
+    /// The MPC's prediction model (null otherwise).
+    pub prediction_model: Option<&'static str>,
+    /// The brake cap (fixed_cap only), N m.
+    pub cap_nm: Option<f64>,
+    /// Fall time (s), null if none.
+    pub fall_time_s: Option<f64>,
+    /// Largest |phi| (deg).
+    pub peak_abs_phi_deg: f64,
+    /// Largest |sigma_x| of the rear tyre.
+    pub peak_abs_sigma_x_rear: f64,
+    /// Largest |alpha_eq| of the front tyre (deg).
+    pub peak_abs_alpha_eq_front_deg: f64,
+    /// Applied over demanded brake impulse, 5-6.5 s.
+    pub brake_impulse_ratio: Option<f64>,
+    /// Forward speed at the end (m/s).
+    pub x1_end_mps: f64,
+    /// QP solve time (ms).
+    pub qp_solve_ms: Option<Spread>,
+    /// Whole controller step time (ms): linearization, discretization, QP.
+    pub step_ms: Option<Spread>,
+    /// QP iterations.
+    pub qp_iterations: Option<Iterations>,
+    /// QP status counts.
+    pub qp_status_counts: Option<BTreeMap<String, usize>>,
+    /// Fallbacks used.
+    pub fallbacks: Option<usize>,
+}
+
+fn spread(v: &[f64], scale: f64) -> Option<Spread> {
+    if v.is_empty() {
+        return None;
+    }
+    let mut s: Vec<f64> = v.iter().map(|x| x * scale).collect();
+    s.sort_by(f64::total_cmp);
+    let at = |q: f64| s[((s.len() - 1) as f64 * q).round() as usize];
+    Some(Spread {
+        median: at(0.5),
+        p99: at(0.99),
+        max: s[s.len() - 1],
+    })
+}
+
+/// The summary of a run.
+pub fn summarize(
+    r: &ClosedLoopRun,
+    prediction: Option<&'static str>,
+    cap: Option<f64>,
+) -> RunSummary {
+    let idx = |n: &str| SIGNAL_NAMES.iter().position(|s| *s == n).unwrap_or(0);
+    let (sx, af) = (idx("sigma_x_r"), idx("alpha_eq_f"));
+    let q = r.qp.as_ref();
+    RunSummary {
+        plant: r.plant,
+        controller: r.controller,
+        prediction_model: prediction,
+        cap_nm: cap,
+        fall_time_s: r.fall_time,
+        peak_abs_phi_deg: r.peak(|s| s.x[PHI]).to_degrees(),
+        peak_abs_sigma_x_rear: r.peak(|s| s.signals[sx]),
+        peak_abs_alpha_eq_front_deg: r.peak(|s| s.signals[af]).to_degrees(),
+        brake_impulse_ratio: r.brake_impulse_ratio(BRAKE_WINDOW.0, BRAKE_WINDOW.1),
+        x1_end_mps: r.samples.last().map_or(f64::NAN, |s| s.x[X1]),
+        qp_solve_ms: q.and_then(|q| spread(&q.solve_times, 1e3)),
+        step_ms: q.and_then(|q| spread(&q.step_times, 1e3)),
+        qp_iterations: q.and_then(|q| {
+            let it: Vec<f64> = q.iterations.iter().map(|v| f64::from(*v)).collect();
+            spread(&it, 1.0).map(|s| Iterations {
+                median: s.median,
+                max: s.max,
+            })
+        }),
+        qp_status_counts: q.map(|q| q.statuses.clone()),
+        fallbacks: q.map(|q| q.fallbacks),
+    }
+}
+
+/// A run with its summary.
+#[derive(Debug, Clone)]
+pub struct Entry {
+    /// The run.
+    pub run: ClosedLoopRun,
+    /// Its summary.
+    pub summary: RunSummary,
+}
+
+/// The largest constant cap (from `caps`, N m) with which `plant` does not fall, and
+/// its run; `None` if every cap falls.
+///
+/// # Errors
+/// A run fails.
+pub fn best_cap(scenario: &Scenario, plant: ModelKind, caps: &[f64]) -> Result<Option<Entry>> {
+    let mut best: Option<Entry> = None;
+    for &c in caps {
+        let r = run(scenario, plant, &ControllerKind::FixedCap(c)).map_err(Error::from)?;
+        if r.fall_time.is_none() && best.as_ref().is_none_or(|b| b.summary.cap_nm < Some(c)) {
+            let summary = summarize(&r, None, Some(c));
+            best = Some(Entry { run: r, summary });
+        }
+    }
+    Ok(best)
+}
+
+/// Rider, best fixed cap, MPC (S3 prediction) and MPC with S2 prediction on `plant`.
+///
+/// # Errors
+/// A run fails.
+pub fn study(
+    scenario: &Scenario,
+    plant: ModelKind,
+    settings: &MpcSettings,
+    caps: &[f64],
+) -> Result<Vec<Entry>> {
+    let mut out = Vec::new();
+    let rider = run(scenario, plant, &ControllerKind::Rider)?;
+    out.push(Entry {
+        summary: summarize(&rider, None, None),
+        run: rider,
+    });
+    if let Some(e) = best_cap(scenario, plant, caps)? {
+        out.push(e);
+    }
+    for model in [settings.mpc.prediction_model, ModelKind::S2] {
+        if out
+            .iter()
+            .any(|e| e.summary.prediction_model == Some(model_name(model)))
+        {
+            continue;
+        }
+        let mut s = settings.clone();
+        s.mpc.prediction_model = model;
+        let r = run(scenario, plant, &ControllerKind::Mpc(s))?;
+        out.push(Entry {
+            summary: summarize(&r, Some(model_name(model)), None),
+            run: r,
+        });
+    }
+    Ok(out)
+}
+
+fn model_name(k: ModelKind) -> &'static str {
+    match k {
+        ModelKind::S => "S",
+        ModelKind::S3 => "S3",
+        ModelKind::S2 => "S2",
+        ModelKind::S1 => "S1",
+        ModelKind::Benchmark => "benchmark",
+    }
+}
+
+/// A run's label in tables and legends.
+pub fn label(s: &RunSummary) -> String {
+    match (s.controller, s.prediction_model, s.cap_nm) {
+        ("fixed_cap", _, Some(c)) => format!("fixed cap {c:.0} N m"),
+        ("mpc", Some(p), _) => format!("MPC ({p} prediction)"),
+        (c, _, _) => c.to_string(),
+    }
+}
+
+/// The printed table.
+pub fn table(entries: &[Entry]) -> String {
+    let mut t = TextTable::new(&[
+        "plant",
+        "controller",
+        "fall [s]",
+        "peak |phi| [deg]",
+        "peak |sigma_x,r|",
+        "peak |alpha_eq,f| [deg]",
+        "brake ratio",
+        "x1 end [m/s]",
+        "step ms med/p99/max",
+        "QP iters med/max",
+        "fallbacks",
+    ]);
+    for e in entries {
+        let s = &e.summary;
+        t.row(vec![
+            s.plant.to_string(),
+            label(s),
+            opt(s.fall_time_s, 3),
+            format!("{:.1}", s.peak_abs_phi_deg),
+            format!("{:.3}", s.peak_abs_sigma_x_rear),
+            format!("{:.1}", s.peak_abs_alpha_eq_front_deg),
+            opt(s.brake_impulse_ratio, 3),
+            format!("{:.2}", s.x1_end_mps),
+            s.step_ms.map_or("-".into(), |m| {
+                format!("{:.2}/{:.2}/{:.2}", m.median, m.p99, m.max)
+            }),
+            s.qp_iterations
+                .map_or("-".into(), |i| format!("{:.0}/{:.0}", i.median, i.max)),
+            s.fallbacks.map_or("-".into(), |f| f.to_string()),
+        ]);
+    }
+    t.render()
+}
+
+#[derive(Serialize)]
+struct SummaryFile<'a> {
+    scenario: &'a str,
+    controller_settings: &'a MpcSettings,
+    runs: Vec<&'a RunSummary>,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn stem(s: &RunSummary) -> String {
+    let c = match (s.controller, s.prediction_model) {
+        ("mpc", Some(p)) => format!("mpc_{}", p.to_ascii_lowercase()),
+        (c, _) => c.to_string(),
+    };
+    format!("{}_{c}", s.plant.to_ascii_lowercase())
+}
+
+/// The run as a table: time, states, pose, brake demand and applied, steering
+/// torques, plant signals.
+pub fn run_table(r: &ClosedLoopRun) -> Table {
+    let mut t = Table::default();
+    t.push("t", "s", r.samples.iter().map(|s| s.t).collect());
+    for i in 0..NX {
+        t.push(
+            STATE_NAMES[i],
+            STATE_UNITS[i],
+            r.samples.iter().map(|s| s.x[i]).collect(),
+        );
+    }
+    for i in 0..3 {
+        t.push(
+            POSE_NAMES[i],
+            POSE_UNITS[i],
+            r.samples.iter().map(|s| s.pose[i]).collect(),
+        );
+    }
+    t.push(
+        "Trw_demand",
+        "N m",
+        r.samples.iter().map(|s| s.trw_demand).collect(),
+    );
+    t.push(
+        "Trw",
+        "N m",
+        r.samples.iter().map(|s| s.trw_applied).collect(),
+    );
+    t.push(
+        "tau_add",
+        "N m",
+        r.samples.iter().map(|s| s.tau_add).collect(),
+    );
+    t.push("tau", "N m", r.samples.iter().map(|s| s.tau).collect());
+    for (j, n) in SIGNAL_NAMES.iter().enumerate() {
+        t.push(
+            *n,
+            signal_unit(n),
+            r.samples.iter().map(|s| s.signals[j]).collect(),
+        );
+    }
+    t
+}
+
+/// Write `summary.json`, `summary.txt`, one CSV per run and the figures per plant.
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write_outputs(
+    scenario: &Scenario,
+    settings: &MpcSettings,
+    entries: &[Entry],
+    dir: &Path,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let mut written = Vec::new();
+    let p = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&SummaryFile {
+        scenario: &scenario.name,
+        controller_settings: settings,
+        runs: entries.iter().map(|e| &e.summary).collect(),
+    })
+    .expect("summary serializes");
+    std::fs::write(&p, json + "\n").map_err(io_err(&p))?;
+    written.push(p);
+    let p = dir.join("summary.txt");
+    std::fs::write(&p, table(entries)).map_err(io_err(&p))?;
+    written.push(p);
+    for e in entries {
+        let p = dir.join(format!("{}.csv", stem(&e.summary)));
+        run_table(&e.run).write_csv(&p)?;
+        written.push(p);
+    }
+    let mut plants: Vec<&str> = entries.iter().map(|e| e.summary.plant).collect();
+    plants.dedup();
+    for plant in plants {
+        let group: Vec<&Entry> = entries
+            .iter()
+            .filter(|e| e.summary.plant == plant)
+            .collect();
+        for (name, fig) in figures(&group) {
+            written.extend(fig.write(&dir.join(format!("{}_{name}", plant.to_ascii_lowercase())))?);
+        }
+    }
+    Ok(written)
+}
+
+/// The figures of one plant's runs, overlaid.
+pub fn figures(entries: &[&Entry]) -> Vec<(&'static str, Figure)> {
+    let plant = entries.first().map_or("", |e| e.summary.plant);
+    let idx = |n: &str| SIGNAL_NAMES.iter().position(|s| *s == n).unwrap_or(0);
+    let panel = |label: &str, f: &dyn Fn(&motodyn_mpc::closed_loop::Sample) -> f64| {
+        let mut p = Panel::new(label).band(BRAKE_WINDOW.0, BRAKE_WINDOW.1);
+        for (i, e) in entries.iter().enumerate() {
+            let t = e.run.samples.iter().map(|s| s.t).collect();
+            let y = e.run.samples.iter().map(f).collect();
+            p = p.series(Series::new(self::label(&e.summary), t, y).color(i));
+        }
+        p
+    };
+    let t_label = "time [s] (shaded: rider braking)";
+    let title = |what: &str| format!("plant {plant}: {what}");
+    let (lr, af, sxr) = (idx("lambda_r"), idx("alpha_eq_f"), idx("sigma_x_r"));
+    let mut figs = vec![
+        (
+            "roll",
+            Figure::new(title("roll"), t_label)
+                .panel(panel("roll phi [deg]", &|s| s.x[PHI].to_degrees())),
+        ),
+        (
+            "slips",
+            Figure::new(title("tyre slips"), t_label)
+                .panel(panel("rear lambda [-]", &|s| s.signals[lr]))
+                .panel(panel("rear sigma_x [-]", &|s| s.signals[sxr]))
+                .panel(panel("front alpha_eq [deg]", &|s| {
+                    s.signals[af].to_degrees()
+                })),
+        ),
+        (
+            "steering",
+            Figure::new(title("steering"), t_label)
+                .panel(panel("added steering torque [N m]", &|s| s.tau_add))
+                .panel(panel("total steering torque [N m]", &|s| s.tau))
+                .panel(panel("steer delta [deg]", &|s| s.x[DELTA].to_degrees())),
+        ),
+        (
+            "speed",
+            Figure::new(title("forward speed"), t_label).panel(panel("x1 [m/s]", &|s| s.x[X1])),
+        ),
+    ];
+    // Brake: demanded (once) and applied per controller.
+    let mut brake = panel("applied rear torque [N m]", &|s| s.trw_applied);
+    if let Some(e) = entries.first() {
+        brake = brake.series(
+            Series::new(
+                "rider's demand",
+                e.run.samples.iter().map(|s| s.t).collect(),
+                e.run.samples.iter().map(|s| s.trw_demand).collect(),
+            )
+            .color(6)
+            .dashed(),
+        );
+    }
+    let mut fig = Figure::new(title("rear brake, demanded and applied"), t_label).panel(brake);
+    fig = fig.with_x_range(4.5, 7.5);
+    figs.push(("brake", fig));
+    let mut traj = Panel::new("-Y [m] (to the left)");
+    for (i, e) in entries.iter().enumerate() {
+        traj = traj.series(
+            Series::new(
+                label(&e.summary),
+                e.run.samples.iter().map(|s| s.pose[1]).collect(),
+                e.run.samples.iter().map(|s| -s.pose[2]).collect(),
+            )
+            .color(i),
+        );
+    }
+    let mut fig = Figure::new(title("trajectory of A"), "X [m] (seen from above)")
+        .panel(traj)
+        .equal_aspect();
+    fig.panel_height = 700;
+    figs.push(("trajectory", fig));
+    figs
+}
