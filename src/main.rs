@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use motodyn::{lowside, modes};
+use motodyn::{lowside, modes, mpc};
 use motodyn_model::models::AnyModel;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, Integrator, Outcome, Settings, Trajectory, simulate};
@@ -110,6 +110,23 @@ enum Command {
         /// middle and last of the sweep if absent.
         #[arg(long, value_delimiter = ',')]
         shapes_at: Option<Vec<f64>>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The controller study (SCENARIOS.md, "The controller problem") on one plant:
+    /// the rider alone, the largest constant brake cap that does not fall, the MPC
+    /// (and the MPC with S2 prediction); summary.json, a table, CSVs and plots.
+    Mpc {
+        /// Scenario file (TOML); the shipped reference lowside if absent.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Controller settings (TOML); the shipped scenarios/mpc.toml if absent.
+        #[arg(long)]
+        controller: Option<PathBuf>,
+        /// Plant model: s3 or s.
+        #[arg(long, default_value = "s3")]
+        plant: String,
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
@@ -340,6 +357,35 @@ fn run(cli: Cli) -> Result<()> {
                 shapes_at.unwrap_or_else(|| vec![vs[0], vs[vs.len() / 2], vs[vs.len() - 1]]);
             let files = modes::write_outputs(&sweep, &out, &shapes)?;
             print!("{}", modes::report(&sweep));
+            println!("wrote {} files into {}", files.len(), out.display());
+            Ok(())
+        }
+        Command::Mpc {
+            scenario,
+            controller,
+            plant,
+            out,
+        } => {
+            let scn = match &scenario {
+                Some(f) => Scenario::load(f)?,
+                None => Scenario::reference(),
+            };
+            let settings = match &controller {
+                Some(f) => motodyn_mpc::settings::MpcSettings::load(f)?,
+                None => motodyn_mpc::settings::MpcSettings::default(),
+            };
+            let kind: ModelKind = plant.parse()?;
+            if !matches!(kind, ModelKind::S3 | ModelKind::S) {
+                bail!("--plant must be s3 or s, got `{plant}`");
+            }
+            let caps: Vec<f64> = (1..=20).map(|k| 10.0 * k as f64).collect();
+            println!(
+                "{}: plant {}, prediction {:?}",
+                scn.name, plant, settings.mpc.prediction_model
+            );
+            let entries = mpc::study(&scn, kind, &settings, &caps)?;
+            let files = mpc::write_outputs(&scn, &settings, &entries, &out)?;
+            println!("\n{}", mpc::table(&entries));
             println!("wrote {} files into {}", files.len(), out.display());
             Ok(())
         }

@@ -3,7 +3,7 @@
 //! a table, CSVs and plots.
 
 use crate::error::{Error, Result};
-use motodyn_analysis::plot::{Figure, Panel, Series};
+use motodyn_analysis::plot::{Corner, Figure, Panel, Series};
 use motodyn_analysis::table::{Table, signal_unit};
 use motodyn_analysis::text::{TextTable, opt};
 use motodyn_model::ModelKind;
@@ -340,12 +340,29 @@ pub fn write_outputs(
     let mut plants: Vec<&str> = entries.iter().map(|e| e.summary.plant).collect();
     plants.dedup();
     for plant in plants {
-        let group: Vec<&Entry> = entries
+        let mine = |e: &&Entry| e.summary.plant == plant;
+        // The three controllers overlaid; the S2-prediction MPC on its own figures
+        // beside the S3 one (it falls early and would flatten the others' axes).
+        let main: Vec<&Entry> = entries
             .iter()
-            .filter(|e| e.summary.plant == plant)
+            .filter(mine)
+            .filter(|e| e.summary.prediction_model != Some("S2"))
             .collect();
-        for (name, fig) in figures(&group) {
-            written.extend(fig.write(&dir.join(format!("{}_{name}", plant.to_ascii_lowercase())))?);
+        let mpcs: Vec<&Entry> = entries
+            .iter()
+            .filter(mine)
+            .filter(|e| e.summary.controller == "mpc")
+            .collect();
+        let lower = plant.to_ascii_lowercase();
+        for (name, fig) in figures(&main) {
+            written.extend(fig.write(&dir.join(format!("{lower}_{name}")))?);
+        }
+        if mpcs.len() > 1 {
+            for (name, fig) in figures(&mpcs) {
+                if matches!(name, "roll" | "slips" | "steering") {
+                    written.extend(fig.write(&dir.join(format!("{lower}_prediction_{name}")))?);
+                }
+            }
         }
     }
     Ok(written)
@@ -370,17 +387,19 @@ pub fn figures(entries: &[&Entry]) -> Vec<(&'static str, Figure)> {
     let mut figs = vec![
         (
             "roll",
-            Figure::new(title("roll"), t_label)
-                .panel(panel("roll phi [deg]", &|s| s.x[PHI].to_degrees())),
+            Figure::new(title("roll"), t_label).panel(
+                panel("roll phi [deg]", &|s| s.x[PHI].to_degrees()).legend(Corner::LowerLeft),
+            ),
         ),
         (
             "slips",
             Figure::new(title("tyre slips"), t_label)
-                .panel(panel("rear lambda [-]", &|s| s.signals[lr]))
-                .panel(panel("rear sigma_x [-]", &|s| s.signals[sxr]))
-                .panel(panel("front alpha_eq [deg]", &|s| {
-                    s.signals[af].to_degrees()
-                })),
+                .panel(panel("rear lambda [-]", &|s| s.signals[lr]).legend(Corner::LowerLeft))
+                .panel(panel("rear sigma_x [-]", &|s| s.signals[sxr]).legend(Corner::LowerLeft))
+                .panel(
+                    panel("front alpha_eq [deg]", &|s| s.signals[af].to_degrees())
+                        .legend(Corner::LowerLeft),
+                ),
         ),
         (
             "steering",
@@ -395,7 +414,8 @@ pub fn figures(entries: &[&Entry]) -> Vec<(&'static str, Figure)> {
         ),
     ];
     // Brake: demanded (once) and applied per controller.
-    let mut brake = panel("applied rear torque [N m]", &|s| s.trw_applied);
+    let mut brake =
+        panel("applied rear torque [N m]", &|s| s.trw_applied).legend(Corner::LowerRight);
     if let Some(e) = entries.first() {
         brake = brake.series(
             Series::new(

@@ -289,3 +289,78 @@ fn modes_writes_json_csv_report_and_plots() {
     assert!(!ok && err.contains("unknown model"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn mpc_runs_the_study_on_one_plant() {
+    let dir = std::env::temp_dir().join(format!("motodyn-cli-mpc-{}", std::process::id()));
+    let ctl = dir.join("ctl.toml");
+    std::fs::create_dir_all(&dir).unwrap();
+    // A shorter run keeps the test quick: the scenario ends at 7 s.
+    let scn = dir.join("scn.toml");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/lowside.toml"
+    ))
+    .unwrap()
+    .replace("t_end = 10.0", "t_end = 7.0");
+    std::fs::write(&scn, text).unwrap();
+    let ctl_text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/mpc.toml"))
+            .unwrap();
+    std::fs::write(&ctl, &ctl_text).unwrap();
+    let (ok, out, err) = motodyn(&[
+        "mpc",
+        "--scenario",
+        scn.to_str().unwrap(),
+        "--controller",
+        ctl.to_str().unwrap(),
+        "--plant",
+        "s3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("MPC (S3 prediction)") && out.contains("fixed cap"),
+        "{out}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    let mpc = runs
+        .iter()
+        .find(|r| r["controller"] == "mpc" && r["prediction_model"] == "S3")
+        .unwrap();
+    assert!(mpc["fall_time_s"].is_null());
+    for key in ["median", "p99", "max"] {
+        assert!(mpc["qp_solve_ms"][key].is_number(), "{key}");
+    }
+    assert!(mpc["qp_status_counts"]["Solved"].as_u64().unwrap() > 600);
+    let rider = runs.iter().find(|r| r["controller"] == "rider").unwrap();
+    assert!(rider["fall_time_s"].is_number() && rider["qp_solve_ms"].is_null());
+    for f in [
+        "s3_roll.png",
+        "s3_brake.svg",
+        "s3_slips.png",
+        "s3_mpc_s3.csv",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // Errors: a typo in the controller file, a bad plant.
+    std::fs::write(
+        &ctl,
+        ctl_text.replace("horizon = 10", "horizon = 10\nhorizont = 3"),
+    )
+    .unwrap();
+    let (ok, _, err) = motodyn(&[
+        "mpc",
+        "--controller",
+        ctl.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("horizont"), "{err}");
+    let (ok, _, err) = motodyn(&["mpc", "--plant", "s1", "--out", dir.to_str().unwrap()]);
+    assert!(!ok && err.contains("--plant must be s3 or s"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

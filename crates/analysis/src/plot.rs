@@ -108,6 +108,22 @@ pub struct Panel {
     pub bars: Option<Bars>,
     /// A horizontal line at this y (e.g. zero).
     pub hline: Option<f64>,
+    /// Where the legend goes.
+    pub legend: Corner,
+}
+
+/// A corner of a panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Corner {
+    /// Upper left (default).
+    #[default]
+    UpperLeft,
+    /// Upper right.
+    UpperRight,
+    /// Lower left.
+    LowerLeft,
+    /// Lower right.
+    LowerRight,
 }
 
 /// Scatter points, each with its colour.
@@ -174,7 +190,14 @@ impl Panel {
             notes: Vec::new(),
             bars: None,
             hline: None,
+            legend: Corner::UpperLeft,
         }
+    }
+
+    /// Put the legend in a corner.
+    pub fn legend(mut self, c: Corner) -> Self {
+        self.legend = c;
+        self
     }
 
     /// Add scatter points.
@@ -563,7 +586,12 @@ impl Figure {
                     .label_font((FONT, 15))
                     .background_style(WHITE.mix(0.85))
                     .border_style(RGBColor(150, 150, 150))
-                    .position(SeriesLabelPosition::UpperLeft)
+                    .position(match panel.legend {
+                        Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
+                        Corner::UpperRight => SeriesLabelPosition::UpperRight,
+                        Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
+                        Corner::LowerRight => SeriesLabelPosition::LowerRight,
+                    })
                     .draw()
                     .map_err(e)?;
             }

@@ -19,6 +19,10 @@
 //! step only overwrites values (`update_P`, `update_q`, `update_A`, `update_b`): no
 //! allocation in the loop after setup, presolve off.
 
+// The assembly loops index several parallel arrays (values, scales, bounds) by the
+// same state or input index: range loops are the clearest form here.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{MpcError, Result};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
