@@ -17,18 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .next()
         .map_or_else(|| PathBuf::from("out/lowside"), PathBuf::from);
     println!("{}: {}", scenario.name, scenario.description);
-    let result = lowside::run(&scenario, |r| {
-        println!(
-            "  {:<2} trim residual {:.1e}, {} steps, {}",
-            r.summary.model,
-            r.trim.residual,
-            r.traj.stats.accepted,
-            match r.summary.fall_time_s {
-                Some(t) => format!("fell at {t:.4} s"),
-                None => "no fall".to_string(),
-            }
-        );
-    })?;
+    let result = lowside::run(&scenario, |r| println!("{}", r.progress_line()))?;
     let files = lowside::write_outputs(&result, &out)?;
     println!("\n{}", result.table());
     println!("wrote {} files into {}", files.len(), out.display());

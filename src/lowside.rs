@@ -77,6 +77,21 @@ pub struct ModelRun {
     pub summary: RunSummary,
 }
 
+impl ModelRun {
+    /// A one-line account of the run for progress output.
+    pub fn progress_line(&self) -> String {
+        format!(
+            "  {:<2} trim residual {:.1e}, {} steps: {}",
+            self.summary.model,
+            self.trim.residual,
+            self.traj.stats.accepted,
+            self.summary
+                .fall_time_s
+                .map_or_else(|| "no fall".to_string(), |t| format!("fell at {t:.4} s"))
+        )
+    }
+}
+
 /// The whole scenario.
 #[derive(Debug, Clone)]
 pub struct LowsideResult {

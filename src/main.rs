@@ -406,17 +406,7 @@ fn run(cli: Cli) -> Result<()> {
                 scn.validate()?;
             }
             println!("{}: {}", scn.name, scn.description);
-            let result = lowside::run(&scn, |r| {
-                println!(
-                    "  {:<2} trim residual {:.1e}, {} steps: {}",
-                    r.summary.model,
-                    r.trim.residual,
-                    r.traj.stats.accepted,
-                    r.summary
-                        .fall_time_s
-                        .map_or_else(|| "no fall".to_string(), |t| format!("fell at {t:.4} s"))
-                );
-            })?;
+            let result = lowside::run(&scn, |r| println!("{}", r.progress_line()))?;
             let files = lowside::write_outputs(&result, &out)?;
             println!("\n{}", result.table());
             println!("wrote {} files into {}", files.len(), out.display());

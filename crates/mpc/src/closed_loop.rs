@@ -186,70 +186,49 @@ fn run_with<P: Bike>(
         psid: trim.psid,
         tau: trim.tau,
     };
-    let rider = scenario.rider(turn);
-    let lock = scenario.steering_lock();
-    let brake = scenario.brake_profile();
+    let setup = Setup {
+        scenario,
+        plant,
+        rider: scenario.rider(turn),
+        lock: scenario.steering_lock(),
+        brake: scenario.brake_profile(),
+        controller,
+        trim,
+    };
     match controller {
-        ControllerKind::Mpc(settings) => {
-            let model = match settings.mpc.prediction_model {
-                ModelKind::S2 => Predictor::S2(S2::new(params.clone())?),
-                ModelKind::S => Predictor::S(S::new(params.clone())?),
-                _ => Predictor::S3(S3::new(params.clone())?),
-            };
-            match &model {
-                Predictor::S3(m) => loop_with(
-                    scenario,
-                    plant,
-                    trim.clone(),
-                    rider,
-                    lock,
-                    brake,
-                    controller,
-                    Some(m),
-                ),
-                Predictor::S2(m) => loop_with(
-                    scenario,
-                    plant,
-                    trim.clone(),
-                    rider,
-                    lock,
-                    brake,
-                    controller,
-                    Some(m),
-                ),
-                Predictor::S(m) => loop_with(
-                    scenario,
-                    plant,
-                    trim.clone(),
-                    rider,
-                    lock,
-                    brake,
-                    controller,
-                    Some(m),
-                ),
-            }
-        }
-        _ => loop_with::<P, S3>(scenario, plant, trim, rider, lock, brake, controller, None),
+        ControllerKind::Mpc(settings) => match settings.mpc.prediction_model {
+            ModelKind::S2 => loop_with(setup, Some(&S2::new(params.clone())?)),
+            ModelKind::S => loop_with(setup, Some(&S::new(params.clone())?)),
+            _ => loop_with(setup, Some(&S3::new(params.clone())?)),
+        },
+        _ => loop_with::<P, S3>(setup, None),
     }
 }
 
-enum Predictor {
-    S3(S3),
-    S2(S2),
-    S(S),
-}
-
-#[allow(clippy::too_many_arguments)]
-fn loop_with<P: Bike, B: Bike>(
-    scenario: &Scenario,
-    plant: &P,
+/// Everything a closed-loop run needs besides the prediction model.
+struct Setup<'a, P> {
+    scenario: &'a Scenario,
+    plant: &'a P,
     trim: TurnTrim,
     rider: RiderLaw,
     lock: SteeringLock,
     brake: BrakeProfile,
-    controller: &ControllerKind,
+    controller: &'a ControllerKind,
+}
+
+fn loop_with<P: Bike, B: Bike>(
+    setup: Setup<'_, P>,
     predictor: Option<&B>,
 ) -> Result<ClosedLoopRun> {
+    let Setup {
+        scenario,
+        plant,
+        trim,
+        rider,
+        lock,
+        brake,
+        controller,
+    } = setup;
     let period = match controller {
         ControllerKind::Mpc(s) => s.period(),
         _ => 0.01,
