@@ -21,11 +21,10 @@ use crate::error::Result;
 use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
 use crate::settings::MpcSettings;
 use clarabel::solver::SolverStatus;
-use motodyn_linearize::jacobian::discretize;
 use motodyn_model::scenario::{RiderLaw, SteeringLock};
 use motodyn_model::state::*;
 use motodyn_model::{Bike, Scalar};
-use nalgebra::{Const, DMatrix, DVector, SVector, U1};
+use nalgebra::{Const, DMatrix, DVector, SMatrix, SVector, U1};
 use num_dual::DualSVec64;
 use std::time::Instant;
 
@@ -86,14 +85,17 @@ impl<B: Bike> Prediction<'_, B> {
         SVector::<T, NXA>::from_fn(|i, _| if i < NX { dx[i] } else { x[PHI] - r.phi })
     }
 
-    /// `f(xa0, v0)`, `A`, `B` by automatic differentiation.
+    /// `f(xa0, v0)`, `A`, `B` by automatic differentiation (one forward pass with
+    /// the 14 states and 2 inputs as directions; fixed-size, on the stack).
     pub fn linearize(
         &self,
         xa: &SVector<f64, NXA>,
         v: &SVector<f64, NV>,
-    ) -> (SVector<f64, NXA>, DMatrix<f64>, DMatrix<f64>) {
-        // One forward pass with the 14 states and 2 inputs as directions.
-        const ND: usize = NXA + NV;
+    ) -> (
+        SVector<f64, NXA>,
+        SMatrix<f64, NXA, NXA>,
+        SMatrix<f64, NXA, NV>,
+    ) {
         let xd = SVector::<DualSVec64<ND>, NXA>::from_fn(|i, _| {
             DualSVec64::from_re(xa[i]).derivative(i)
         });
@@ -101,33 +103,48 @@ impl<B: Bike> Prediction<'_, B> {
             DualSVec64::from_re(v[i]).derivative(NXA + i)
         });
         let fx = self.rhs(&xd, &vd);
-        let eps: Vec<SVector<f64, ND>> = fx
-            .iter()
-            .map(|d| d.eps.unwrap_generic(Const::<ND>, U1))
-            .collect();
-        let a = DMatrix::from_fn(NXA, NXA, |i, j| eps[i][j]);
-        let b = DMatrix::from_fn(NXA, NV, |i, j| eps[i][NXA + j]);
-        let f0 = fx.map(|d| d.re);
-        (f0, a, b)
+        let eps =
+            SMatrix::<f64, NXA, ND>::from_fn(|i, j| fx[i].eps.unwrap_generic(Const::<ND>, U1)[j]);
+        let a = eps.fixed_view::<NXA, NXA>(0, 0).into_owned();
+        let b = eps.fixed_view::<NXA, NV>(0, NXA).into_owned();
+        (fx.map(|d| d.re), a, b)
     }
 
     /// Value and gradient (over the prediction states) of the rear slip lambda_r and
     /// of the front equivalent slip angle alpha_eq,f.
-    pub fn slip_gradients(&self, x: &SVector<f64, NX>) -> ([f64; 2], [Vec<f64>; 2]) {
+    pub fn slip_gradients(&self, x: &SVector<f64, NX>) -> ([f64; 2], [[f64; NXA]; 2]) {
         let xd =
             SVector::<DualSVec64<NX>, NX>::from_fn(|i, _| DualSVec64::from_re(x[i]).derivative(i));
         let ty = self.bike.bike().tyres(&xd);
         let grad = |d: &DualSVec64<NX>| {
             let e = d.eps.unwrap_generic(Const::<NX>, U1);
-            let mut g: Vec<f64> = e.iter().copied().collect();
-            g.push(0.0);
-            g
+            std::array::from_fn(|i| if i < NX { e[i] } else { 0.0 })
         };
         (
             [ty.rear.lambda.re, ty.front.alpha_eq.re],
             [grad(&ty.rear.lambda), grad(&ty.front.alpha_eq)],
         )
     }
+}
+
+/// Directions of the linearization: states and inputs.
+const ND: usize = NXA + NV;
+/// Size of the augmented matrix of the exact discretization, `[[A, B, c], 0]`.
+const NAUG: usize = NXA + NV + 1;
+
+/// Exact zero-order-hold discretization on fixed-size matrices (no heap):
+/// `exp([[A, B, c], [0, 0, 0]] h)`, as `motodyn_linearize::jacobian::discretize`.
+fn discretize_fixed(
+    a: &SMatrix<f64, NXA, NXA>,
+    b: &SMatrix<f64, NXA, NV>,
+    c: &SVector<f64, NXA>,
+    h: f64,
+) -> SMatrix<f64, NAUG, NAUG> {
+    let mut m = SMatrix::<f64, NAUG, NAUG>::zeros();
+    m.fixed_view_mut::<NXA, NXA>(0, 0).copy_from(&(a * h));
+    m.fixed_view_mut::<NXA, NV>(0, NXA).copy_from(&(b * h));
+    m.fixed_view_mut::<NXA, 1>(0, ND).copy_from(&(c * h));
+    m.exp()
 }
 
 fn mask(states: &[usize]) -> Vec<bool> {
@@ -160,8 +177,11 @@ pub struct Mpc<'a, B> {
     /// The prediction model.
     pub prediction: Prediction<'a, B>,
     qp: Option<MpcQp>,
+    data: QpData,
     last: [f64; NV],
-    plan: Option<Vec<Vec<f64>>>,
+    /// The last solved plan (inputs per prediction step) and whether it is valid.
+    plan: Vec<[f64; NV]>,
+    plan_valid: bool,
     plan_age: usize,
 }
 
@@ -177,12 +197,15 @@ impl<B> std::fmt::Debug for Mpc<'_, B> {
 impl<'a, B: Bike> Mpc<'a, B> {
     /// A controller with these settings and prediction model.
     pub fn new(settings: MpcSettings, prediction: Prediction<'a, B>) -> Self {
+        let horizon = settings.mpc.horizon;
         Self {
             settings,
             prediction,
             qp: None,
+            data: Self::empty_data(),
             last: [0.0; NV],
-            plan: None,
+            plan: vec![[0.0; NV]; horizon],
+            plan_valid: false,
             plan_age: 0,
         }
     }
@@ -192,79 +215,99 @@ impl<'a, B: Bike> Mpc<'a, B> {
         self.qp.as_ref().map(MpcQp::size)
     }
 
-    /// The QP data of one step.
-    fn data(&self, xa: &SVector<f64, NXA>, demand: f64) -> QpData {
+    /// The QP data of one step, written into `d` (its vectors keep their sizes, so
+    /// nothing is allocated after the first step).
+    fn update_data(&self, d: &mut QpData, xa: &SVector<f64, NXA>, demand: f64) {
         let s = &self.settings;
         let h = s.mpc.prediction_step;
         let v0 = SVector::<f64, NV>::from(self.last);
         let (f0, a, b) = self.prediction.linearize(xa, &v0);
-        let x0 = DVector::from_column_slice(xa.as_slice());
-        let c = DVector::from_column_slice(f0.as_slice())
-            - &a * &x0
-            - &b * DVector::from_column_slice(v0.as_slice());
-        let d = discretize(&a, &b, Some(&c), h);
-        let x = SVector::<f64, NX>::from_fn(|i, _| xa[i]);
+        let c = f0 - a * xa - b * v0;
+        let e = discretize_fixed(&a, &b, &c, h);
+        d.ad.copy_from(&e.fixed_view::<NXA, NXA>(0, 0));
+        d.bd.copy_from(&e.fixed_view::<NXA, NV>(0, NXA));
+        d.cd.copy_from(&e.fixed_view::<NXA, 1>(0, ND));
+        d.x0.copy_from(xa);
+        let x = xa.fixed_rows::<NX>(0).into_owned();
         let ([lam0, alpha0], [g_lam, g_alpha]) = self.prediction.slip_gradients(&x);
-        let gx = |g: &[f64]| g.iter().zip(xa.iter()).map(|(a, b)| a * b).sum::<f64>();
+        let gx = |g: &[f64; NXA]| g.iter().zip(xa.iter()).map(|(a, b)| a * b).sum::<f64>();
         let turn = &self.prediction.rider.turn;
         let t = &s.tolerances;
         let bd = &s.bounds;
-        let mut q = vec![0.0; NXA];
-        let mut x_ref = vec![0.0; NXA];
-        q[PHI] = 1.0 / (t.roll * t.roll);
-        x_ref[PHI] = turn.phi;
-        q[PSID] = 1.0 / (t.yaw_rate * t.yaw_rate);
-        x_ref[PSID] = turn.psid;
+        d.q.fill(0.0);
+        d.x_ref.fill(0.0);
+        d.q[PHI] = 1.0 / (t.roll * t.roll);
+        d.x_ref[PHI] = turn.phi;
+        d.q[PSID] = 1.0 / (t.yaw_rate * t.yaw_rate);
+        d.x_ref[PSID] = turn.psid;
         let lam_off = lam0 - gx(&g_lam);
         let alpha_off = alpha0 - gx(&g_alpha);
-        let mut e_phi = vec![0.0; NXA];
-        e_phi[PHI] = 1.0;
         let demand = demand.min(0.0);
+        d.outputs[0].g.copy_from_slice(&g_lam);
+        d.outputs[0].target = bd.lambda_rear_target - lam_off;
+        d.outputs[0].weight = 1.0 / (t.rear_slip * t.rear_slip);
+        d.r[V_TRW] = 1.0 / (t.brake * t.brake);
+        d.r[V_TAU] = 1.0 / (t.tau_add * t.tau_add);
+        d.u_ref[V_TRW] = demand;
+        d.u_ref[V_TAU] = 0.0;
+        d.rd[V_TRW] = 1.0 / (t.brake_rate * t.brake_rate);
+        d.rd[V_TAU] = 1.0 / (t.tau_add_rate * t.tau_add_rate);
+        d.u_prev.copy_from_slice(&self.last);
+        // A small band keeps the interior non-empty when the rider does not brake;
+        // the command is clamped to [demand, 0] after the solve.
+        d.u_lo[V_TRW] = demand - 1.0;
+        d.u_hi[V_TRW] = 1.0;
+        d.u_lo[V_TAU] = -bd.tau_add_max;
+        d.u_hi[V_TAU] = bd.tau_add_max;
+        d.rate[0] = bd.tau_add_rate_max * h;
+        let soft = &mut d.soft;
+        soft[0].g.copy_from_slice(&g_alpha);
+        soft[0].lo = -bd.alpha_eq_front_max - alpha_off;
+        soft[0].hi = bd.alpha_eq_front_max - alpha_off;
+        soft[0].scale = 0.1;
+        soft[1].g.copy_from_slice(&g_lam);
+        soft[1].lo = bd.lambda_rear_min - lam_off;
+        soft[1].hi = 10.0 - lam_off;
+        soft[1].scale = 0.05;
+        soft[2].g.fill(0.0);
+        soft[2].g[PHI] = 1.0;
+        soft[2].lo = turn.phi - bd.roll_band;
+        soft[2].hi = turn.phi + bd.roll_band;
+        soft[2].scale = 0.1;
+        d.rho1 = bd.slack_linear;
+        d.rho2 = bd.slack_quadratic;
+    }
+
+    /// QP data of the right sizes, to be filled by `update_data`.
+    fn empty_data() -> QpData {
+        let row = || SoftRow {
+            g: vec![0.0; NXA],
+            lo: 0.0,
+            hi: 0.0,
+            scale: 1.0,
+        };
         QpData {
-            ad: d.ad,
-            bd: d.bd,
-            cd: d.cd,
-            x0,
-            q,
-            x_ref,
+            ad: DMatrix::zeros(NXA, NXA),
+            bd: DMatrix::zeros(NXA, NV),
+            cd: DVector::zeros(NXA),
+            x0: DVector::zeros(NXA),
+            q: vec![0.0; NXA],
+            x_ref: vec![0.0; NXA],
             outputs: vec![OutputCost {
-                g: g_lam.clone(),
-                target: bd.lambda_rear_target - lam_off,
-                weight: 1.0 / (t.rear_slip * t.rear_slip),
+                g: vec![0.0; NXA],
+                target: 0.0,
+                weight: 0.0,
             }],
-            r: vec![1.0 / (t.brake * t.brake), 1.0 / (t.tau_add * t.tau_add)],
-            u_ref: vec![demand, 0.0],
-            rd: vec![
-                1.0 / (t.brake_rate * t.brake_rate),
-                1.0 / (t.tau_add_rate * t.tau_add_rate),
-            ],
-            u_prev: self.last.to_vec(),
-            // A small band keeps the interior non-empty when the rider does not brake.
-            u_lo: vec![demand - 1.0, -bd.tau_add_max],
-            u_hi: vec![1.0, bd.tau_add_max],
-            rate: vec![bd.tau_add_rate_max * h],
-            soft: vec![
-                SoftRow {
-                    g: g_alpha,
-                    lo: -bd.alpha_eq_front_max - alpha_off,
-                    hi: bd.alpha_eq_front_max - alpha_off,
-                    scale: 0.1,
-                },
-                SoftRow {
-                    g: g_lam,
-                    lo: bd.lambda_rear_min - lam_off,
-                    hi: 10.0 - lam_off,
-                    scale: 0.05,
-                },
-                SoftRow {
-                    g: e_phi,
-                    lo: turn.phi - bd.roll_band,
-                    hi: turn.phi + bd.roll_band,
-                    scale: 0.1,
-                },
-            ],
-            rho1: bd.slack_linear,
-            rho2: bd.slack_quadratic,
+            r: vec![0.0; NV],
+            u_ref: vec![0.0; NV],
+            rd: vec![0.0; NV],
+            u_prev: vec![0.0; NV],
+            u_lo: vec![0.0; NV],
+            u_hi: vec![0.0; NV],
+            rate: vec![0.0],
+            soft: vec![row(), row(), row()],
+            rho1: 0.0,
+            rho2: 0.0,
         }
     }
 
@@ -301,29 +344,36 @@ impl<'a, B: Bike> Mpc<'a, B> {
     pub fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         let start = Instant::now();
         let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { x[i] } else { z });
-        let data = self.data(&xa, demand);
+        let mut data = std::mem::replace(&mut self.data, QpData::placeholder());
+        self.update_data(&mut data, &xa, demand);
         let t_qp = Instant::now();
-        let sol = match self.qp.as_mut() {
-            Some(qp) => qp.solve(&data)?,
-            None => {
-                let mut qp = MpcQp::new(self.shape(), &data)?;
-                let sol = qp.solve(&data)?;
-                self.qp = Some(qp);
-                sol
-            }
+        let qp = match self.qp.take() {
+            Some(qp) => qp,
+            None => MpcQp::new(self.shape(), &data)?,
         };
+        let qp = self.qp.insert(qp);
+        let solved = qp.solve(&data);
+        self.data = data;
+        let sol = solved?;
         let solve_time = t_qp.elapsed().as_secs_f64();
+        let (status, iterations) = (sol.status, sol.iterations);
         let demand = demand.min(0.0);
-        let (mut trw, mut tau, fallback) = if sol.ok() && sol.u[0].iter().all(|v| v.is_finite()) {
-            self.plan = Some(sol.u.clone());
+        let usable = sol.ok() && sol.u.iter().flatten().all(|v| v.is_finite());
+        if usable {
+            for (p, u) in self.plan.iter_mut().zip(&sol.u) {
+                *p = [u[V_TRW], u[V_TAU]];
+            }
+            self.plan_valid = true;
             self.plan_age = 0;
-            (sol.u[0][V_TRW], sol.u[0][V_TAU], false)
+        }
+        let (mut trw, mut tau, fallback) = if usable {
+            (self.plan[0][V_TRW], self.plan[0][V_TAU], false)
         } else {
             // Previous plan shifted by the control steps elapsed since it was made.
             let per = (self.settings.mpc.prediction_step * self.settings.mpc.rate_hz).max(1.0);
             self.plan_age += 1;
             let k = (self.plan_age as f64 / per).round() as usize;
-            match self.plan.as_ref().and_then(|p| p.get(k)) {
+            match self.plan.get(k).filter(|_| self.plan_valid) {
                 Some(u) => (u[V_TRW], u[V_TAU], true),
                 None => (demand, 0.0, true),
             }
@@ -336,8 +386,8 @@ impl<'a, B: Bike> Mpc<'a, B> {
         Ok(Decision {
             trw_cmd: trw,
             tau_add: tau,
-            status: sol.status,
-            iterations: sol.iterations,
+            status,
+            iterations,
             solve_time,
             step_time: start.elapsed().as_secs_f64(),
             fallback,

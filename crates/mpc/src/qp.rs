@@ -122,6 +122,31 @@ pub struct QpData {
     pub rho2: f64,
 }
 
+impl QpData {
+    /// Empty data (no storage), for swapping a buffer out while it is filled.
+    pub fn placeholder() -> Self {
+        Self {
+            ad: DMatrix::zeros(0, 0),
+            bd: DMatrix::zeros(0, 0),
+            cd: DVector::zeros(0),
+            x0: DVector::zeros(0),
+            q: Vec::new(),
+            x_ref: Vec::new(),
+            outputs: Vec::new(),
+            r: Vec::new(),
+            u_ref: Vec::new(),
+            rd: Vec::new(),
+            u_prev: Vec::new(),
+            u_lo: Vec::new(),
+            u_hi: Vec::new(),
+            rate: Vec::new(),
+            soft: Vec::new(),
+            rho1: 0.0,
+            rho2: 0.0,
+        }
+    }
+}
+
 /// The solution of one QP.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpSolution {
@@ -237,6 +262,7 @@ pub struct MpcQp {
     a_nz: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    solution: QpSolution,
 }
 
 impl std::fmt::Debug for MpcQp {
@@ -351,6 +377,13 @@ impl MpcQp {
             a_nz: vec![0.0; a_pat.entries.len()],
             q: vec![0.0; nvar],
             b: vec![0.0; m],
+            solution: QpSolution {
+                status: SolverStatus::Unsolved,
+                iterations: 0,
+                u: vec![vec![0.0; nu]; n],
+                x: vec![vec![0.0; nx]; n],
+                slack: vec![vec![0.0; ns]; n],
+            },
             shape,
             ix,
             p_pat,
@@ -432,19 +465,20 @@ impl MpcQp {
         &self.shape
     }
 
-    /// Overwrite the values and solve.
+    /// Overwrite the values and solve. Allocates nothing of its own: the value
+    /// arrays, `q`, `b` and the returned solution are buffers kept from setup.
     ///
     /// # Errors
     /// Dimension mismatches; Clarabel refusing the update.
-    pub fn solve(&mut self, data: &QpData) -> Result<QpSolution> {
+    pub fn solve(&mut self, data: &QpData) -> Result<&QpSolution> {
         check(&self.shape, data)?;
         self.fill(data);
         self.p_pat.scatter(&self.p_vals, &mut self.p_nz);
         self.a_pat.scatter(&self.a_vals, &mut self.a_nz);
-        let up = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
         let Some(solver) = self.solver.as_mut() else {
             return Err(MpcError::Solver("the solver was not built".into()));
         };
+        let up = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
         solver.update_P(&self.p_nz).map_err(up)?;
         solver.update_A(&self.a_nz).map_err(up)?;
         solver.update_q(&self.q).map_err(up)?;
@@ -453,22 +487,21 @@ impl MpcQp {
         let sol = &solver.solution;
         let ix = self.ix;
         let (su, sx) = (&self.shape.u_scale, &self.shape.x_scale);
-        let u = (0..ix.n)
-            .map(|k| (0..ix.nu).map(|i| sol.x[ix.u(k, i)] * su[i]).collect())
-            .collect();
-        let x = (1..=ix.n)
-            .map(|k| (0..ix.nx).map(|i| sol.x[ix.x(k, i)] * sx[i]).collect())
-            .collect();
-        let slack = (1..=ix.n)
-            .map(|k| (0..ix.ns).map(|j| sol.x[ix.s(k, j)]).collect())
-            .collect();
-        Ok(QpSolution {
-            status: sol.status,
-            iterations: sol.iterations,
-            u,
-            x,
-            slack,
-        })
+        let out = &mut self.solution;
+        out.status = sol.status;
+        out.iterations = sol.iterations;
+        for k in 0..ix.n {
+            for i in 0..ix.nu {
+                out.u[k][i] = sol.x[ix.u(k, i)] * su[i];
+            }
+            for i in 0..ix.nx {
+                out.x[k][i] = sol.x[ix.x(k + 1, i)] * sx[i];
+            }
+            for j in 0..ix.ns {
+                out.slack[k][j] = sol.x[ix.s(k + 1, j)];
+            }
+        }
+        Ok(&self.solution)
     }
 
     /// Fill the value arrays (in pattern order), `q` and `b` from `data`.

@@ -76,7 +76,7 @@ fn unconstrained_first_input_equals_the_lq_solution() {
         let x0 = [1.0, -0.5];
         let d = data(x0, 1e3, vec![]);
         let mut qp = MpcQp::new(shape(n, 0, 1e-10), &d).unwrap();
-        let sol = qp.solve(&d).unwrap();
+        let sol = qp.solve(&d).unwrap().clone();
         assert!(sol.ok(), "{:?}", sol.status);
         let lq = riccati_u0(n, x0);
         println!(
@@ -106,7 +106,7 @@ fn active_bounds_hold_with_the_kkt_conditions() {
     let x0 = [5.0, 0.0];
     let d = data(x0, 2.0, vec![]);
     let mut qp = MpcQp::new(shape(10, 0, 1e-9), &d).unwrap();
-    let sol = qp.solve(&d).unwrap();
+    let sol = qp.solve(&d).unwrap().clone();
     assert!(sol.ok());
     assert!(riccati_u0(10, x0) < -2.0);
     for u in &sol.u {
@@ -139,7 +139,7 @@ fn an_unreachable_soft_bound_stays_feasible_through_its_slack() {
     }];
     let d = data([5.0, 0.0], 1.0, soft);
     let mut qp = MpcQp::new(shape(10, 1, 1e-8), &d).unwrap();
-    let sol = qp.solve(&d).unwrap();
+    let sol = qp.solve(&d).unwrap().clone();
     assert!(sol.ok(), "{:?}", sol.status);
     for (k, s) in sol.slack.iter().enumerate() {
         // The slack covers exactly the violation.
