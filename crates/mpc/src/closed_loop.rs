@@ -95,6 +95,8 @@ pub struct Sample {
     pub x: SVector<f64, NX>,
     /// Pose `[psi, X, Y]`.
     pub pose: [f64; 3],
+    /// The rider's integral of `phi - phi_t` (rad s).
+    pub z: f64,
     /// Rider's brake demand (N m).
     pub trw_demand: f64,
     /// Applied rear torque (N m), after the guard.
@@ -273,6 +275,7 @@ fn loop_with<P: Bike, B: Bike>(
             t,
             x: *x,
             pose,
+            z,
             trw_demand: law.brake.demand(t),
             trw_applied: u[TRW],
             tau_add: law.tau_add,

@@ -210,6 +210,11 @@ impl<'a, B: Bike> Mpc<'a, B> {
         }
     }
 
+    /// The QP, once built (after the first step).
+    pub fn qp(&self) -> Option<&MpcQp> {
+        self.qp.as_ref()
+    }
+
     /// The QP's size (variables, constraints), once built.
     pub fn qp_size(&self) -> Option<(usize, usize)> {
         self.qp.as_ref().map(MpcQp::size)

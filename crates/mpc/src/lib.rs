@@ -14,6 +14,8 @@
 pub mod closed_loop;
 pub mod controller;
 pub mod error;
+#[cfg(feature = "osqp")]
+pub mod osqp_backend;
 pub mod qp;
 pub mod settings;
 

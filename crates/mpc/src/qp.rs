@@ -1,7 +1,7 @@
 //! The MPC quadratic program in sparse form, built once and updated in place.
 //!
-//! Decision vector (scaled, `x = Sx x~`, `u = Su u~`):
-//! `z = [u_0 .. u_{N-1}, x_1 .. x_N, s_1 .. s_N]`, with `n_soft` slacks per step.
+//! Decision vector (scaled, `x = Sx x~`, `u = Su u~`), stage by stage:
+//! `z = [u_0, x_1, s_1, u_1, x_2, s_2, ..]`, with `n_soft` slacks per step.
 //!
 //! Cost: `sum_k (x_k - x_ref)' Q (x_k - x_ref) + sum_k sum_j w_j (g_j x_k - t_j)^2
 //! + sum_k (u_k - u_ref)' R (u_k - u_ref) + sum_k (u_k - u_{k-1})' Rd (u_k - u_{k-1})
@@ -147,6 +147,22 @@ impl QpData {
     }
 }
 
+/// A QP in Clarabel's form, `min 1/2 z'Pz + q'z, A z + s = b`, `s` in
+/// `{0}^n_eq x R+^(m - n_eq)`.
+#[derive(Debug, Clone)]
+pub struct QpMatrices {
+    /// Upper triangle of P.
+    pub p: CscMatrix<f64>,
+    /// Linear cost.
+    pub q: Vec<f64>,
+    /// Constraint matrix.
+    pub a: CscMatrix<f64>,
+    /// Right-hand side.
+    pub b: Vec<f64>,
+    /// Leading equality rows.
+    pub n_eq: usize,
+}
+
 /// The solution of one QP.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpSolution {
@@ -231,18 +247,23 @@ struct Ix {
 }
 
 impl Ix {
+    /// Stage-wise order `[u_0, x_1, s_1, u_1, x_2, s_2, ...]`: the KKT matrix is
+    /// then banded by stage before any reordering.
+    fn stage(&self) -> usize {
+        self.nu + self.nx + self.ns
+    }
     fn u(&self, k: usize, i: usize) -> usize {
-        k * self.nu + i
+        k * self.stage() + i
     }
     /// State x_{k} for k = 1..=n.
     fn x(&self, k: usize, i: usize) -> usize {
-        self.n * self.nu + (k - 1) * self.nx + i
+        (k - 1) * self.stage() + self.nu + i
     }
     fn s(&self, k: usize, j: usize) -> usize {
-        self.n * (self.nu + self.nx) + (k - 1) * self.ns + j
+        (k - 1) * self.stage() + self.nu + self.nx + j
     }
     fn len(&self) -> usize {
-        self.n * (self.nu + self.nx + self.ns)
+        self.n * self.stage()
     }
 }
 
@@ -448,6 +469,31 @@ impl MpcQp {
         let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let comp: f64 = sol.s.iter().zip(&sol.z).map(|(s, z)| s * z).sum();
         Some((inf(&stat), inf(&prim), comp))
+    }
+
+    /// The problem as last filled, in Clarabel's form (for a second solver on the
+    /// same QP): `P` (upper triangle), `q`, `A`, `b`, and the number of leading
+    /// equality rows (the rest are `A z <= b`). Allocates; not for the control loop.
+    pub fn matrices(&self) -> QpMatrices {
+        QpMatrices {
+            p: self.p_pat.csc(&self.p_vals),
+            q: self.q.clone(),
+            a: self.a_pat.csc(&self.a_vals),
+            b: self.b.clone(),
+            n_eq: self.n_eq,
+        }
+    }
+
+    /// The last solution.
+    pub fn solution(&self) -> &QpSolution {
+        &self.solution
+    }
+
+    /// Unscale a solution vector of the decision variables into the first input.
+    pub fn first_input(&self, z: &[f64]) -> Vec<f64> {
+        (0..self.ix.nu)
+            .map(|i| z[self.ix.u(0, i)] * self.shape.u_scale[i])
+            .collect()
     }
 
     /// The dual of the last solution (one per constraint row, in build order).
