@@ -333,6 +333,8 @@ impl<'a, B: Bike> Mpc<'a, B> {
                 mask(&[X1, THRD]),
                 mask(&[PHI]),
             ],
+            // The rear slip has only a lower bound.
+            soft_sides: vec![(true, true), (true, false), (true, true)],
             output_masks: vec![mask(&[X1, THRD])],
             weighted: mask(&[PHI, PSID]),
             x_scale: XA_SCALE.to_vec(),

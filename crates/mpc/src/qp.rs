@@ -11,7 +11,8 @@
 //! - equalities (zero cone): `x_{k+1} = Ad x_k + Bd u_k + cd`, `x_0` given;
 //! - inequalities (non-negative cone): `lo <= u_k <= hi`;
 //!   `|u_k - u_{k-1}| <= rate` for inputs with a finite rate limit;
-//!   soft rows `lo_j - s <= g_j x_k <= hi_j + s`, `s >= 0`.
+//!   soft rows `lo_j - s <= g_j x_k <= hi_j + s` (either side may be left out),
+//!   `s >= 0`.
 //!
 //! Every row is divided by a scale (the state's for dynamics rows) so the KKT system
 //! is well conditioned. The sparsity is fixed when the solver is built: the `Ad`,
@@ -47,6 +48,8 @@ pub struct QpShape {
     pub rate_limited: Vec<bool>,
     /// Per soft row, the states its gradient may depend on (the pattern).
     pub soft_masks: Vec<Vec<bool>>,
+    /// Per soft row, which sides are bounded: `(lower, upper)`.
+    pub soft_sides: Vec<(bool, bool)>,
     /// Per output cost, the states its gradient may depend on.
     pub output_masks: Vec<Vec<bool>>,
     /// States with a (diagonal) weight.
@@ -374,13 +377,14 @@ impl MpcQp {
         }
         for k in 1..=n {
             for j in 0..ns {
-                for sign_row in 0..2 {
+                let (lo, hi) = shape.soft_sides[j];
+                for _side in (0..2).filter(|&side| if side == 0 { hi } else { lo }) {
                     for i in (0..nx).filter(|&i| shape.soft_masks[j][i]) {
-                        ae.push((row + sign_row, ix.x(k, i)));
+                        ae.push((row, ix.x(k, i)));
                     }
-                    ae.push((row + sign_row, ix.s(k, j)));
+                    ae.push((row, ix.s(k, j)));
+                    row += 1;
                 }
-                row += 2;
             }
         }
         for k in 1..=n {
@@ -671,24 +675,27 @@ impl MpcQp {
             }
         }
         for _k in 1..=n {
-            for (sr, mask) in d.soft.iter().zip(&self.shape.soft_masks) {
+            for ((sr, mask), &(has_lo, has_hi)) in d
+                .soft
+                .iter()
+                .zip(&self.shape.soft_masks)
+                .zip(&self.shape.soft_sides)
+            {
                 let rs = 1.0 / sr.scale;
                 // g x - s <= hi;  -g x - s <= -lo.
-                for i in (0..nx).filter(|&i| mask[i]) {
-                    self.a_vals[a] = sr.g[i] * sx[i] * rs;
+                for (present, sign, bound) in [(has_hi, 1.0, sr.hi), (has_lo, -1.0, -sr.lo)] {
+                    if !present {
+                        continue;
+                    }
+                    for i in (0..nx).filter(|&i| mask[i]) {
+                        self.a_vals[a] = sign * sr.g[i] * sx[i] * rs;
+                        a += 1;
+                    }
+                    self.a_vals[a] = -1.0;
                     a += 1;
+                    self.b[row] = bound * rs;
+                    row += 1;
                 }
-                self.a_vals[a] = -1.0;
-                a += 1;
-                for i in (0..nx).filter(|&i| mask[i]) {
-                    self.a_vals[a] = -sr.g[i] * sx[i] * rs;
-                    a += 1;
-                }
-                self.a_vals[a] = -1.0;
-                a += 1;
-                self.b[row] = sr.hi * rs;
-                self.b[row + 1] = -sr.lo * rs;
-                row += 2;
             }
         }
         for _k in 1..=n {
@@ -747,6 +754,7 @@ fn check(s: &QpShape, d: &QpData) -> Result<()> {
     )?;
     dim("soft rows", s.n_soft, d.soft.len())?;
     dim("soft-row masks", s.n_soft, s.soft_masks.len())?;
+    dim("soft-row sides", s.n_soft, s.soft_sides.len())?;
     dim("output-cost masks", s.n_out, s.output_masks.len())?;
     dim("weighted-state flags", s.nx, s.weighted.len())?;
     for m in s.soft_masks.iter().chain(&s.output_masks) {

@@ -44,6 +44,7 @@ fn bare_resolve() -> usize {
         n_out: 0,
         rate_limited: vec![false],
         soft_masks: vec![vec![true, true]],
+        soft_sides: vec![(true, true)],
         output_masks: vec![],
         weighted: vec![true, true],
         x_scale: vec![1.0, 1.0],

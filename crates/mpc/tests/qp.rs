@@ -22,6 +22,7 @@ fn shape(n: usize, n_soft: usize, tol: f64) -> QpShape {
         n_out: 0,
         rate_limited: vec![false],
         soft_masks: vec![vec![true, true]; n_soft],
+        soft_sides: vec![(true, true); n_soft],
         output_masks: vec![],
         weighted: vec![true, true],
         x_scale: vec![1.0, 1.0],
