@@ -1,17 +1,31 @@
 //! criterion: one MPC step (linearization of S3 with the rider by AD, exact
-//! discretization, QP update and Clarabel solve) at the default horizon, at the
-//! 40 deg turn with the rider braking at -300 N m.
+//! discretization, QP update and Clarabel solve) at the default horizon. The states
+//! are those of the closed-loop lowside (plant S3) from 4.5 to 7 s, taken in turn,
+//! so the QPs are the ones the controller meets while the rider brakes.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
+use motodyn_model::ModelKind;
 use motodyn_model::scenario::{Scenario, TurnReference};
 use motodyn_model::{Params, S3};
+use motodyn_mpc::closed_loop::{ControllerKind, run};
 use motodyn_mpc::controller::{Mpc, Prediction};
 use motodyn_mpc::settings::MpcSettings;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
     let s = Scenario::reference();
+    let closed = run(
+        &s,
+        ModelKind::S3,
+        &ControllerKind::Mpc(MpcSettings::default()),
+    )
+    .unwrap();
+    let window: Vec<_> = closed
+        .samples
+        .iter()
+        .filter(|x| x.t >= 4.5 && x.t <= 7.0)
+        .collect();
     let bike = S3::new(Params::default()).unwrap();
     let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
     let turn = TurnReference {
@@ -27,12 +41,23 @@ fn bench(c: &mut Criterion) {
         guard_rate: 1.0,
     };
     let mut mpc = Mpc::new(MpcSettings::default(), pred);
-    mpc.step(&t.x, 0.0, -300.0).unwrap();
+    let brake = s.brake_profile();
+    mpc.step(&window[0].x, window[0].z, brake.demand(window[0].t))
+        .unwrap();
+    let mut k = 0;
     let mut g = c.benchmark_group("mpc");
     g.sample_size(50);
-    g.bench_function("one MPC step, S3 prediction, N = 10 x 0.04 s", |b| {
-        b.iter(|| mpc.step(black_box(&t.x), 0.0, black_box(-300.0)).unwrap())
-    });
+    g.bench_function(
+        "one MPC step, S3 prediction, N = 10 x 0.04 s, lowside 4.5-7 s",
+        |b| {
+            b.iter(|| {
+                let x = window[k % window.len()];
+                k += 1;
+                mpc.step(black_box(&x.x), x.z, black_box(brake.demand(x.t)))
+                    .unwrap()
+            })
+        },
+    );
     g.finish();
 }
 
