@@ -8,7 +8,7 @@
 //! `CMAKE_POLICY_VERSION_MINIMUM=3.5 cargo run --release --features osqp --example qp_backends`
 
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
-use motodyn_model::scenario::{Scenario, TurnReference};
+use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params, S3};
 use motodyn_mpc::closed_loop::{ControllerKind, run};
 use motodyn_mpc::controller::{Mpc, Prediction};
@@ -35,18 +35,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let closed = run(&s, ModelKind::S3, &ControllerKind::Mpc(settings.clone()))?;
     let bike = S3::new(Params::default())?;
     let t = steady_turn(&bike, s.turn.speed, s.turn.roll, &TrimOptions::default())?;
-    let turn = TurnReference {
-        phi: t.roll,
-        delta: t.delta,
-        psid: t.psid,
-        tau: t.tau,
-    };
-    let pred = Prediction {
-        bike: &bike,
-        rider: s.rider(turn),
-        lock: s.steering_lock(),
-        guard_rate: s.brake.lock_guard_rate,
-    };
+    let pred = Prediction::new(&bike, &s, t.reference());
     let mut mpc = Mpc::new(settings, pred);
     let brake = s.brake_profile();
     let mut mirror: Option<OsqpMirror> = None;

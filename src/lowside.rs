@@ -11,7 +11,7 @@ use motodyn_analysis::plot::{Figure, Panel, Series};
 use motodyn_analysis::table::Table;
 use motodyn_analysis::text::{TextTable, opt};
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
-use motodyn_model::scenario::{InputParts, LowsideLaw, Scenario, TurnReference};
+use motodyn_model::scenario::{InputParts, LowsideLaw, Scenario};
 use motodyn_model::simulate::{EventSignal, Outcome, Threshold, Trajectory, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Bike, ModelKind, Params, S, S2, S3};
@@ -156,12 +156,7 @@ fn no_s1() -> Error {
 fn run_bike<B: Bike>(scenario: &Scenario, kind: ModelKind, bike: &B) -> Result<ModelRun> {
     let o = TrimOptions::default();
     let trim = steady_turn(bike, scenario.turn.speed, scenario.turn.roll, &o)?;
-    let law = scenario.law(TurnReference {
-        phi: trim.roll,
-        delta: trim.delta,
-        psid: trim.psid,
-        tau: trim.tau,
-    });
+    let law = scenario.law(trim.reference());
     let mut settings = scenario.settings();
     for &a in &scenario.run.report_angles {
         settings.thresholds.push(Threshold {

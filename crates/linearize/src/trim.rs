@@ -103,6 +103,16 @@ pub struct TurnTrim {
 }
 
 impl TurnTrim {
+    /// The turn as a rider's reference (roll, steer, yaw rate, torque).
+    pub fn reference(&self) -> motodyn_model::scenario::TurnReference {
+        motodyn_model::scenario::TurnReference {
+            phi: self.roll,
+            delta: self.delta,
+            psid: self.psid,
+            tau: self.tau,
+        }
+    }
+
     /// Turn radius of A's path, `x1 / psid` (m, signed: < 0 for a left turn).
     pub fn radius(&self) -> f64 {
         self.speed / self.psid

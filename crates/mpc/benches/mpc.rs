@@ -6,7 +6,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::ModelKind;
-use motodyn_model::scenario::{Scenario, TurnReference};
+use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S3};
 use motodyn_mpc::closed_loop::{ControllerKind, run};
 use motodyn_mpc::controller::{Mpc, Prediction};
@@ -28,18 +28,7 @@ fn bench(c: &mut Criterion) {
         .collect();
     let bike = S3::new(Params::default()).unwrap();
     let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
-    let turn = TurnReference {
-        phi: t.roll,
-        delta: t.delta,
-        psid: t.psid,
-        tau: t.tau,
-    };
-    let pred = Prediction {
-        bike: &bike,
-        rider: s.rider(turn),
-        lock: s.steering_lock(),
-        guard_rate: 1.0,
-    };
+    let pred = Prediction::new(&bike, &s, t.reference());
     let mut mpc = Mpc::new(MpcSettings::default(), pred);
     let brake = s.brake_profile();
     mpc.step(&window[0].x, window[0].z, brake.demand(window[0].t))

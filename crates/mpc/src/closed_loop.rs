@@ -18,7 +18,7 @@ use crate::error::{MpcError, Result};
 use crate::settings::MpcSettings;
 use clarabel::solver::SolverStatus;
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
-use motodyn_model::scenario::{BrakeProfile, RiderLaw, Scenario, SteeringLock, TurnReference};
+use motodyn_model::scenario::{BrakeProfile, RiderLaw, Scenario, SteeringLock};
 use motodyn_model::simulate::{InputLaw, Integrator, Outcome, Settings, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Bike, ModelKind, S, S2, S3};
@@ -182,12 +182,7 @@ fn run_with<P: Bike>(
         scenario.turn.roll,
         &TrimOptions::default(),
     )?;
-    let turn = TurnReference {
-        phi: trim.roll,
-        delta: trim.delta,
-        psid: trim.psid,
-        tau: trim.tau,
-    };
+    let turn = trim.reference();
     let setup = Setup {
         scenario,
         plant,
@@ -238,12 +233,7 @@ fn loop_with<P: Bike, B: Bike>(
     let mut mpc = match (controller, predictor) {
         (ControllerKind::Mpc(s), Some(b)) => Some(Mpc::new(
             s.clone(),
-            Prediction {
-                bike: b,
-                rider,
-                lock,
-                guard_rate: brake.lock_guard_rate,
-            },
+            Prediction::new(b, scenario, trim.reference()),
         )),
         _ => None,
     };

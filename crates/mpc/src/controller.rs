@@ -21,7 +21,7 @@ use crate::error::Result;
 use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
 use crate::settings::MpcSettings;
 use clarabel::solver::SolverStatus;
-use motodyn_model::scenario::{RiderLaw, SteeringLock};
+use motodyn_model::scenario::{RiderLaw, SteeringLock, TurnReference};
 use motodyn_model::state::*;
 use motodyn_model::{Bike, Scalar};
 use nalgebra::{Const, DMatrix, DVector, SMatrix, SVector, U1};
@@ -59,7 +59,22 @@ pub struct Prediction<'a, B> {
     pub guard_rate: f64,
 }
 
-impl<B: Bike> Prediction<'_, B> {
+impl<'a, B: Bike> Prediction<'a, B> {
+    /// The prediction model of `bike` with the rider, lock and guard of `scenario`,
+    /// the rider regulating about `turn`.
+    pub fn new(
+        bike: &'a B,
+        scenario: &motodyn_model::scenario::Scenario,
+        turn: TurnReference,
+    ) -> Self {
+        Self {
+            bike,
+            rider: scenario.rider(turn),
+            lock: scenario.steering_lock(),
+            guard_rate: scenario.brake.lock_guard_rate,
+        }
+    }
+
     /// `d xa / dt` on any scalar.
     pub fn rhs<T: Scalar>(&self, xa: &SVector<T, NXA>, v: &SVector<T, NV>) -> SVector<T, NXA> {
         let x = SVector::<T, NX>::from_fn(|i, _| xa[i]);

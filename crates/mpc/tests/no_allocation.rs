@@ -3,7 +3,7 @@
 //! bare re-solve of any QP. Counted with a global allocator in this test binary.
 
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
-use motodyn_model::scenario::{Scenario, TurnReference};
+use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S3};
 use motodyn_mpc::controller::{Mpc, Prediction};
 use motodyn_mpc::qp::{MpcQp, QpData, QpShape, SoftRow};
@@ -92,18 +92,7 @@ fn a_control_step_allocates_nothing_beyond_clarabels_solve() {
     let s = Scenario::reference();
     let bike = S3::new(Params::default()).unwrap();
     let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
-    let turn = TurnReference {
-        phi: t.roll,
-        delta: t.delta,
-        psid: t.psid,
-        tau: t.tau,
-    };
-    let pred = Prediction {
-        bike: &bike,
-        rider: s.rider(turn),
-        lock: s.steering_lock(),
-        guard_rate: 1.0,
-    };
+    let pred = Prediction::new(&bike, &s, t.reference());
     let mut mpc = Mpc::new(MpcSettings::default(), pred);
     mpc.step(&t.x, 0.0, -300.0).unwrap(); // setup
     for demand in [-300.0, -310.0, 0.0] {
