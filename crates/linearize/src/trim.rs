@@ -285,10 +285,21 @@ fn solve<E: Equations>(
         let (r, jac) = residual_jacobian(eq, &z);
         let (res, worst) = max_abs(&r);
         if res < opts.tol {
+            // One more full Newton step takes a converged trim to its rounding floor
+            // (about 1e-13 here); kept only if it does reduce the residual.
+            let mut best = (z, res);
+            let rhs = SVector::<f64, 6>::from(r.map(|v| -v));
+            if let Some(step) = jac.lu().solve(&rhs) {
+                let trial: [f64; 6] = std::array::from_fn(|i| z[i] + step[i]);
+                let (rt, _) = max_abs(&eq.eval(&trial));
+                if rt < res {
+                    best = (trial, rt);
+                }
+            }
             return Ok(Solve {
-                z,
-                residual: res,
-                iterations: it,
+                z: best.0,
+                residual: best.1,
+                iterations: it + 1,
             });
         }
         let fail = Failure {
