@@ -237,11 +237,18 @@ impl<'a, B: Bike> Mpc<'a, B> {
 
     /// The QP data of one step, written into `d` (its vectors keep their sizes, so
     /// nothing is allocated after the first step).
-    fn update_data(&self, d: &mut QpData, xa: &SVector<f64, NXA>, demand: f64) {
-        let s = &self.settings;
+    fn update_data(
+        settings: &MpcSettings,
+        prediction: &Prediction<'_, B>,
+        last: &[f64; NV],
+        d: &mut QpData,
+        xa: &SVector<f64, NXA>,
+        demand: f64,
+    ) {
+        let s = settings;
         let h = s.mpc.prediction_step;
-        let v0 = SVector::<f64, NV>::from(self.last);
-        let (f0, a, b) = self.prediction.linearize(xa, &v0);
+        let v0 = SVector::<f64, NV>::from(*last);
+        let (f0, a, b) = prediction.linearize(xa, &v0);
         let c = f0 - a * xa - b * v0;
         let e = discretize_fixed(&a, &b, &c, h);
         d.ad.copy_from(&e.fixed_view::<NXA, NXA>(0, 0));
@@ -249,9 +256,9 @@ impl<'a, B: Bike> Mpc<'a, B> {
         d.cd.copy_from(&e.fixed_view::<NXA, 1>(0, ND));
         d.x0.copy_from(xa);
         let x = xa.fixed_rows::<NX>(0).into_owned();
-        let ([lam0, alpha0], [g_lam, g_alpha]) = self.prediction.slip_gradients(&x);
+        let ([lam0, alpha0], [g_lam, g_alpha]) = prediction.slip_gradients(&x);
         let gx = |g: &[f64; NXA]| g.iter().zip(xa.iter()).map(|(a, b)| a * b).sum::<f64>();
-        let turn = &self.prediction.rider.turn;
+        let turn = &prediction.rider.turn;
         let t = &s.tolerances;
         let bd = &s.bounds;
         d.q.fill(0.0);
@@ -272,7 +279,7 @@ impl<'a, B: Bike> Mpc<'a, B> {
         d.u_ref[V_TAU] = 0.0;
         d.rd[V_TRW] = 1.0 / (t.brake_rate * t.brake_rate);
         d.rd[V_TAU] = 1.0 / (t.tau_add_rate * t.tau_add_rate);
-        d.u_prev.copy_from_slice(&self.last);
+        d.u_prev.copy_from_slice(last);
         // A small band keeps the interior non-empty when the rider does not brake;
         // the command is clamped to [demand, 0] after the solve.
         d.u_lo[V_TRW] = demand - 1.0;
@@ -366,17 +373,24 @@ impl<'a, B: Bike> Mpc<'a, B> {
     pub fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         let start = Instant::now();
         let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { x[i] } else { z });
-        let mut data = std::mem::replace(&mut self.data, QpData::placeholder());
-        self.update_data(&mut data, &xa, demand);
+        Self::update_data(
+            &self.settings,
+            &self.prediction,
+            &self.last,
+            &mut self.data,
+            &xa,
+            demand,
+        );
         let t_qp = Instant::now();
-        let qp = match self.qp.take() {
-            Some(qp) => qp,
-            None => MpcQp::new(self.shape(), &data)?,
+        if self.qp.is_none() {
+            self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
+        }
+        let Some(qp) = self.qp.as_mut() else {
+            return Err(crate::error::MpcError::Solver(
+                "the QP was not built".into(),
+            ));
         };
-        let qp = self.qp.insert(qp);
-        let solved = qp.solve(&data);
-        self.data = data;
-        let sol = solved?;
+        let sol = qp.solve(&self.data)?;
         let solve_time = t_qp.elapsed().as_secs_f64();
         let (status, iterations) = (sol.status, sol.iterations);
         let demand = demand.min(0.0);

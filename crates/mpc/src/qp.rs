@@ -125,31 +125,6 @@ pub struct QpData {
     pub rho2: f64,
 }
 
-impl QpData {
-    /// Empty data (no storage), for swapping a buffer out while it is filled.
-    pub fn placeholder() -> Self {
-        Self {
-            ad: DMatrix::zeros(0, 0),
-            bd: DMatrix::zeros(0, 0),
-            cd: DVector::zeros(0),
-            x0: DVector::zeros(0),
-            q: Vec::new(),
-            x_ref: Vec::new(),
-            outputs: Vec::new(),
-            r: Vec::new(),
-            u_ref: Vec::new(),
-            rd: Vec::new(),
-            u_prev: Vec::new(),
-            u_lo: Vec::new(),
-            u_hi: Vec::new(),
-            rate: Vec::new(),
-            soft: Vec::new(),
-            rho1: 0.0,
-            rho2: 0.0,
-        }
-    }
-}
-
 /// A QP in Clarabel's form, `min 1/2 z'Pz + q'z, A z + s = b`, `s` in
 /// `{0}^n_eq x R+^(m - n_eq)`.
 #[derive(Debug, Clone)]
