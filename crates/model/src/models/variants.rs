@@ -30,29 +30,39 @@ pub struct S2 {
     s: S,
 }
 
+/// Constructors shared by the expanded variants: the S they expand, built and
+/// validated the same way.
+macro_rules! expanded_constructors {
+    ($($ty:ident),*) => {$(
+        impl $ty {
+            #[doc = concat!(stringify!($ty), " with all forces on.")]
+            ///
+            /// # Errors
+            /// The parameters do not validate.
+            pub fn new(params: Params) -> Result<Self> {
+                Ok(Self { s: S::new(params)? })
+            }
+
+            #[doc = concat!(stringify!($ty), " with chosen force switches.")]
+            ///
+            /// # Errors
+            /// The parameters do not validate.
+            pub fn with_switches(params: Params, switches: ForceSwitches) -> Result<Self> {
+                Ok(Self {
+                    s: S::with_switches(params, switches)?,
+                })
+            }
+
+            pub(crate) fn base(&self) -> &S {
+                &self.s
+            }
+        }
+    )*};
+}
+
+expanded_constructors!(S3, S2);
+
 impl S3 {
-    /// S3 with all forces on.
-    ///
-    /// # Errors
-    /// The parameters do not validate.
-    pub fn new(params: Params) -> Result<Self> {
-        Ok(Self { s: S::new(params)? })
-    }
-
-    /// S3 with chosen force switches.
-    ///
-    /// # Errors
-    /// The parameters do not validate.
-    pub fn with_switches(params: Params, switches: ForceSwitches) -> Result<Self> {
-        Ok(Self {
-            s: S::with_switches(params, switches)?,
-        })
-    }
-
-    pub(crate) fn base(&self) -> &S {
-        &self.s
-    }
-
     /// The expanded mechanical right-hand side.
     pub fn mechanical<T: Scalar>(
         &self,
@@ -76,28 +86,6 @@ impl S3 {
 }
 
 impl S2 {
-    /// S2 with all forces on.
-    ///
-    /// # Errors
-    /// The parameters do not validate.
-    pub fn new(params: Params) -> Result<Self> {
-        Ok(Self { s: S::new(params)? })
-    }
-
-    /// S2 with chosen force switches.
-    ///
-    /// # Errors
-    /// The parameters do not validate.
-    pub fn with_switches(params: Params, switches: ForceSwitches) -> Result<Self> {
-        Ok(Self {
-            s: S::with_switches(params, switches)?,
-        })
-    }
-
-    pub(crate) fn base(&self) -> &S {
-        &self.s
-    }
-
     /// The expanded mechanical right-hand side.
     pub fn mechanical<T: Scalar>(
         &self,
