@@ -19,7 +19,7 @@ pub struct S {
     pub(crate) switches: ForceSwitches,
 }
 
-/// Names of the derived signals of S, S3, S2 ([`Model::signals`]).
+/// Names of the derived signals of S, S3, S2 ([`crate::Model::signals`]).
 pub const SIGNAL_NAMES: [&str; 16] = [
     "lambda_r",
     "alpha_r",
