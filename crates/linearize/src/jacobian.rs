@@ -1,9 +1,10 @@
 //! Linearizations: exact Jacobians by automatic differentiation, and their exact
 //! discretization.
 //!
-//! `A = df/dx`, `B = df/du` come from forward-mode AD through the model's generic
-//! right-hand side (`motodyn_model::models::jacobians`), so they are exact to rounding
-//! at any state, trimmed or not. Around a state that is not an equilibrium the
+//! `A = df/dx`, `B = df/du` come from the model's `Model::jacobians`: forward-mode AD
+//! through its generic right-hand side (`motodyn_model::models::forward_ad`), or for S
+//! the same derivatives taken block by block (`S::jacobians_by_blocks`), so they are
+//! exact to rounding at any state, trimmed or not. Around a state that is not an equilibrium the
 //! linearization is affine: `dx/dt ~ A x + B u + c` with `c = f(x0, u0) - A x0 - B u0`.
 //!
 //! Discretization for a step `h` is exact for inputs held over the step (zero-order
@@ -53,13 +54,13 @@ pub fn linearize<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     x0: &SVector<f64, NX>,
     u0: &SVector<f64, NU>,
 ) -> Linearization<NX, NU> {
-    let (a, b) = motodyn_model::models::jacobians(model, x0, u0);
+    let j = model.jacobians(x0, u0);
     Linearization {
         x0: *x0,
         u0: *u0,
-        f0: model.rhs(x0, u0),
-        a,
-        b,
+        f0: j.f,
+        a: j.a,
+        b: j.b,
     }
 }
 

@@ -1,7 +1,9 @@
-//! Speed of the model: one right-hand side of S, S3, S2; a 10 s simulation of S from
-//! straight running at 30 m/s with a small roll perturbation.
+//! Speed of the model: one right-hand side of S, S3, S2; S's exact Jacobians by
+//! blocks against plain forward-mode AD; a 10 s simulation of S from straight running
+//! at 30 m/s with a small roll perturbation.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use motodyn_model::models::forward_ad;
 use motodyn_model::simulate::{ConstantInput, Integrator, Settings, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Model, Params, S, S2, S3};
@@ -41,6 +43,13 @@ fn rhs(c: &mut Criterion) {
     c.bench_function("rhs S2", |b| {
         b.iter(|| s2.rhs(black_box(&x), black_box(&u)))
     });
+    c.bench_function("f, A, B of S by blocks (Model::jacobians)", |b| {
+        b.iter(|| s.jacobians(black_box(&x), black_box(&u)))
+    });
+    c.bench_function(
+        "f, A, B of S by plain forward AD (models::forward_ad)",
+        |b| b.iter(|| forward_ad(&s, black_box(&x), black_box(&u))),
+    );
 }
 
 fn sim(c: &mut Criterion) {

@@ -55,6 +55,31 @@ fn v3<T: Scalar>(x: f64, y: f64, z: f64) -> Vector3<T> {
     Vector3::new(c(x), c(y), c(z))
 }
 
+/// The angles the generalized forces need: roll and the front wheel's heading.
+#[derive(Debug, Clone, Copy)]
+pub struct Attitude<T> {
+    /// sin(phi).
+    pub sphi: T,
+    /// cos(phi).
+    pub cphi: T,
+    /// cos(gamma).
+    pub cgam: T,
+    /// sin(gamma).
+    pub sgam: T,
+}
+
+impl<T: Scalar> Attitude<T> {
+    /// The same angles on another scalar.
+    pub fn map<U: Scalar>(&self, f: impl Fn(T) -> U) -> Attitude<U> {
+        Attitude {
+            sphi: f(self.sphi),
+            cphi: f(self.cphi),
+            cgam: f(self.cgam),
+            sgam: f(self.sgam),
+        }
+    }
+}
+
 impl<T: Scalar> Geometry<T> {
     /// Evaluate the geometry at roll `phi` and steer `delta`.
     pub fn new(p: &Params, phi: T, delta: T) -> Self {
@@ -99,6 +124,37 @@ impl<T: Scalar> Geometry<T> {
             y_front,
             cgam,
             sgam,
+        }
+    }
+
+    /// The same geometry on another scalar, entry by entry (used to carry
+    /// derivatives taken in a few directions into a wider dual number).
+    pub fn map<U: Scalar>(&self, f: impl Fn(T) -> U) -> Geometry<U> {
+        let v = |x: &Vector3<T>| x.map(&f);
+        Geometry {
+            sphi: f(self.sphi),
+            cphi: f(self.cphi),
+            r_phi: self.r_phi.map(&f),
+            r_front: self.r_front.map(&f),
+            gr: v(&self.gr),
+            b: v(&self.b),
+            gf: v(&self.gf),
+            s: v(&self.s),
+            axis: v(&self.axis),
+            y_rear: v(&self.y_rear),
+            y_front: v(&self.y_front),
+            cgam: f(self.cgam),
+            sgam: f(self.sgam),
+        }
+    }
+
+    /// Roll and front-wheel heading ([`Attitude`]).
+    pub fn attitude(&self) -> Attitude<T> {
+        Attitude {
+            sphi: self.sphi,
+            cphi: self.cphi,
+            cgam: self.cgam,
+            sgam: self.sgam,
         }
     }
 

@@ -19,7 +19,7 @@
 //! collected as `M wdot = F`.
 
 use crate::Scalar;
-use crate::kinematics::Geometry;
+use crate::kinematics::{Attitude, Geometry};
 use crate::params::Params;
 use crate::small::{combine5, dot, mtv3, mv3};
 use crate::state::w;
@@ -148,12 +148,13 @@ pub fn potential<T: Scalar>(p: &Params, geo: &Geometry<T>) -> T {
     -(geo.gr.z * (p.mass.mr * p.loads.g) + geo.gf.z * (p.mass.mf * p.loads.g))
 }
 
-/// Tyre forces `[Xr, Xf, Yr, Yf]` (N) and inputs `[tau, Trw]` (N m) -> generalized
+/// Tyre forces `[Xr, Xf, Yr, Yf]` (N) and inputs `[tau, Trw]` (N m), at the roll and
+/// front-wheel heading of `att` ([`Geometry::attitude`]) -> generalized
 /// forces `[Q_x1, Q_y1, Q_psi, Q_phi, Q_delta, Q_thr, Q_thf]` (eqs. 18-19, spin sign of
 /// MODEL.md section 2).
 pub fn generalized_forces<T: Scalar>(
     p: &Params,
-    geo: &Geometry<T>,
+    att: &Attitude<T>,
     delta: T,
     deltad: T,
     tyre: &[T; 4],
@@ -165,8 +166,8 @@ pub fn generalized_forces<T: Scalar>(
     let [xr, xf, yr, yf] = if sw.tyres { *tyre } else { [zero; 4] };
     let [tau, trw] = *input;
     let zf: T = if sw.front_load { c(p.loads.zf) } else { zero };
-    let (sphi, cphi) = (geo.sphi, geo.cphi);
-    let (cgam, sgam) = (geo.cgam, geo.sgam);
+    let (sphi, cphi) = (att.sphi, att.cphi);
+    let (cgam, sgam) = (att.cgam, att.sgam);
     let sdel = delta.sin();
     let (se, ce) = g.eps.sin_cos();
     // eq. (18)
@@ -188,8 +189,8 @@ pub fn generalized_forces<T: Scalar>(
 /// Mass matrix and right-hand side, `M wdot = F`, at (phi, delta, w) with the
 /// generalized forces `q` (from [`generalized_forces`]).
 ///
-/// `dM/dphi` and `dM/ddelta` come from evaluating [`mass_matrix`] and [`potential`] on
-/// dual numbers in (phi, delta).
+/// `dM/dphi w`, `dM/ddelta w` and the gradient of `V` come from evaluating
+/// [`momentum`] and [`potential`] on dual numbers in (phi, delta) ([`energy_terms`]).
 pub fn equations<T: Scalar>(
     p: &Params,
     phi: T,
@@ -201,20 +202,27 @@ pub fn equations<T: Scalar>(
     equations_at(p, &geo, phi, delta, wv, q)
 }
 
-/// [`equations`] with the geometry at (phi, delta) already evaluated.
-pub fn equations_at<T: Scalar>(
-    p: &Params,
-    geo: &Geometry<T>,
-    phi: T,
-    delta: T,
-    wv: &Vec7<T>,
-    q: &Vec7<T>,
-) -> (Mat7<T>, Vec7<T>) {
+/// What Lagrange's equations need of the energies at one `(phi, delta, w)`: the
+/// momentum `p = dT/dw = M w`, its partial derivatives in phi and delta at fixed `w`
+/// (`dp/dphi = dM/dphi w`, ...), and those of the potential.
+#[derive(Debug, Clone, Copy)]
+pub struct EnergyTerms<T> {
+    /// `p = M w`.
+    pub p: Vec7<T>,
+    /// `dp/dphi` at fixed `w`.
+    pub p_phi: Vec7<T>,
+    /// `dp/ddelta` at fixed `w`.
+    pub p_delta: Vec7<T>,
+    /// `dV/dphi`.
+    pub v_phi: T,
+    /// `dV/ddelta`.
+    pub v_delta: T,
+}
+
+/// [`EnergyTerms`] by automatic differentiation: [`momentum`] and [`potential`]
+/// evaluated on dual numbers in (phi, delta).
+pub fn energy_terms<T: Scalar>(p: &Params, phi: T, delta: T, wv: &Vec7<T>) -> EnergyTerms<T> {
     type D<T> = DualSVec<T, 2>;
-    let m = mass_matrix(p, geo);
-    // The momentum p(phi, delta; w) = M w on dual numbers in (phi, delta) gives
-    // dp/dphi and dp/ddelta, hence d/dt(M) w = dp/dphi phid + dp/ddelta deltad and
-    // dT/dq = 1/2 w' dp/dq; the potential on the same numbers gives dV/dq.
     let geo_d = Geometry::new(
         p,
         D::<T>::from_re(phi).derivative(0),
@@ -226,29 +234,55 @@ pub fn equations_at<T: Scalar>(
         let e = x.eps.unwrap_generic(Const::<2>, U1);
         (x.re, e[0], e[1])
     };
-    let mut mom = Vec7::<T>::zeros();
-    let mut p_phi = Vec7::<T>::zeros();
-    let mut p_del = Vec7::<T>::zeros();
+    let mut out = EnergyTerms {
+        p: Vec7::<T>::zeros(),
+        p_phi: Vec7::<T>::zeros(),
+        p_delta: Vec7::<T>::zeros(),
+        v_phi: T::zero(),
+        v_delta: T::zero(),
+    };
     for i in 0..7 {
-        let (a, b, cc) = split(&pd[i]);
-        mom[i] = a;
-        p_phi[i] = b;
-        p_del[i] = cc;
+        (out.p[i], out.p_phi[i], out.p_delta[i]) = split(&pd[i]);
     }
-    let (_, dv_phi, dv_del) = split(&vd);
+    (_, out.v_phi, out.v_delta) = split(&vd);
+    out
+}
+
+/// The right-hand side `F` of `M wdot = F` from the energy terms, the
+/// quasi-velocities and the generalized forces `q`:
+///
+/// - `d/dt(M) w = dp/dphi phid + dp/ddelta deltad` moves to the right;
+/// - the quasi-coordinate terms `r dT/dv`, `-r dT/du`, `v dT/du - u dT/dv` for
+///   (x1, y1, psid);
+/// - `dT/dq = 1/2 w' dp/dq` and `-dV/dq` for q = phi, delta.
+pub fn lagrange_rhs<T: Scalar>(wv: &Vec7<T>, e: &EnergyTerms<T>, q: &Vec7<T>) -> Vec7<T> {
     let (u, v, r) = (wv[w::U], wv[w::V], wv[w::R]);
     let (phid, deltad) = (wv[w::PHID], wv[w::DELTAD]);
-    let mdot_w = p_phi * phid + p_del * deltad; // d/dt(M) w
+    let mdot_w = e.p_phi * phid + e.p_delta * deltad; // d/dt(M) w
     let half = c::<T>(0.5);
-    let dt_phi = wv.dot(&p_phi) * half;
-    let dt_del = wv.dot(&p_del) * half;
+    let dt_phi = wv.dot(&e.p_phi) * half;
+    let dt_del = wv.dot(&e.p_delta) * half;
     let mut f = q - mdot_w;
-    f[w::U] += r * mom[w::V];
-    f[w::V] -= r * mom[w::U];
-    f[w::R] += v * mom[w::U] - u * mom[w::V];
-    f[w::PHID] += dt_phi - dv_phi;
-    f[w::DELTAD] += dt_del - dv_del;
-    (m, f)
+    f[w::U] += r * e.p[w::V];
+    f[w::V] -= r * e.p[w::U];
+    f[w::R] += v * e.p[w::U] - u * e.p[w::V];
+    f[w::PHID] += dt_phi - e.v_phi;
+    f[w::DELTAD] += dt_del - e.v_delta;
+    f
+}
+
+/// [`equations`] with the geometry at (phi, delta) already evaluated.
+pub fn equations_at<T: Scalar>(
+    p: &Params,
+    geo: &Geometry<T>,
+    phi: T,
+    delta: T,
+    wv: &Vec7<T>,
+    q: &Vec7<T>,
+) -> (Mat7<T>, Vec7<T>) {
+    let m = mass_matrix(p, geo);
+    let e = energy_terms(p, phi, delta, wv);
+    (m, lagrange_rhs(wv, &e, q))
 }
 
 /// Solve `M x = f` for a symmetric positive definite `M` by an LDL' factorization,

@@ -1,7 +1,7 @@
 //! Mirror symmetry of S, S3, S2 and agreement of the variants with S where their
 //! assumptions hold (MODEL.md sections 5 and 7).
 
-use motodyn_model::models::jacobians;
+use motodyn_model::models::forward_ad;
 use motodyn_model::simulate::{FnInput, Integrator, Settings, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Model, Params, S, S1, S2, S3};
@@ -96,8 +96,8 @@ fn s3_equals_s_with_equal_delta_derivative_at_zero_steer() {
         x[PHI] = phi;
         x[DELTA] = 0.0;
         let (fs, f3) = (s.rhs(&x, &u), s3.rhs(&x, &u));
-        let (js, _) = jacobians(&s, &x, &u);
-        let (j3, _) = jacobians(&s3, &x, &u);
+        let js = forward_ad(&s, &x, &u).a;
+        let j3 = forward_ad(&s3, &x, &u).a;
         for i in 0..NX {
             let sc = fs[i].abs().max(1.0);
             assert!((fs[i] - f3[i]).abs() < 1e-10 * sc, "f[{i}] at phi {phi}");
@@ -124,8 +124,8 @@ fn s2_equals_s_with_equal_roll_and_steer_derivatives_at_upright() {
     x[PHI] = 0.0;
     x[DELTA] = 0.0;
     let (fs, f2) = (s.rhs(&x, &u), s2.rhs(&x, &u));
-    let (js, _) = jacobians(&s, &x, &u);
-    let (j2, _) = jacobians(&s2, &x, &u);
+    let js = forward_ad(&s, &x, &u).a;
+    let j2 = forward_ad(&s2, &x, &u).a;
     for i in 0..NX {
         assert!(
             (fs[i] - f2[i]).abs() < 1e-10 * fs[i].abs().max(1.0),
@@ -156,7 +156,8 @@ fn s1_is_the_jacobian_of_s_at_straight_running() {
         x[X1] = v;
         x[THRD] = v / p.geometry.rr;
         x[THFD] = v / p.geometry.rf;
-        let (a, b) = jacobians(&s, &x, &SVector::<f64, NU>::zeros());
+        let j = s.jacobians(&x, &SVector::<f64, NU>::zeros());
+        let (a, b) = (j.a, j.b);
         assert!(
             a.iter().all(|e| e.is_finite()),
             "Jacobian of S at straight running is not finite"

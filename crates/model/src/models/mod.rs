@@ -4,6 +4,7 @@
 mod benchmark;
 mod s;
 mod s1;
+mod s_jacobian;
 mod variants;
 
 pub use benchmark::{
@@ -17,7 +18,7 @@ pub use variants::{S2, S3};
 
 use crate::Scalar;
 use crate::error::{ModelError, Result};
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 /// A model: a right-hand side `dx/dt = f(x, u)` written once, generic over the scalar.
 ///
@@ -37,6 +38,12 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
     fn input_units(&self) -> &'static [&'static str; NU];
     /// The right-hand side, on `f64` or dual numbers.
     fn rhs<T: Scalar>(&self, x: &SVector<T, NX>, u: &SVector<T, NU>) -> SVector<T, NX>;
+    /// `f(x, u)` and the exact Jacobians `A = df/dx`, `B = df/du`. By default
+    /// [`forward_ad`] through [`Model::rhs`]; a model may compute the same numbers
+    /// faster from its structure (S does, see [`S::jacobians_by_blocks`]).
+    fn jacobians(&self, x: &SVector<f64, NX>, u: &SVector<f64, NU>) -> Jacobians<NX, NU> {
+        forward_ad(self, x, u)
+    }
     /// Rates of the ground pose `[psi, X, Y]` of A at heading `psi`, if the model has one.
     fn pose_rates(&self, _x: &SVector<f64, NX>, _psi: f64) -> Option<[f64; 3]> {
         None
@@ -107,31 +114,41 @@ pub trait Bike: Model<{ crate::state::NX }, { crate::state::NU }> {
     fn bike(&self) -> &S;
 }
 
-/// Exact Jacobians `A = df/dx`, `B = df/du` of a model at `(x, u)` by forward-mode
-/// automatic differentiation through its generic right-hand side.
-pub fn jacobians<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+/// A model's right-hand side and its exact Jacobians at one point `(x, u)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Jacobians<const NX: usize, const NU: usize> {
+    /// `f(x, u)`.
+    pub f: SVector<f64, NX>,
+    /// `A = df/dx`.
+    pub a: SMatrix<f64, NX, NX>,
+    /// `B = df/du`.
+    pub b: SMatrix<f64, NX, NU>,
+}
+
+/// `f`, `A = df/dx` and `B = df/du` of a model at `(x, u)` by forward-mode automatic
+/// differentiation through its generic right-hand side: one pass with the states as
+/// directions, one with the inputs. This is the definition the models' own
+/// [`Model::jacobians`] are tested against.
+pub fn forward_ad<M: Model<NX, NU> + ?Sized, const NX: usize, const NU: usize>(
     model: &M,
     x: &SVector<f64, NX>,
     u: &SVector<f64, NU>,
-) -> (
-    nalgebra::SMatrix<f64, NX, NX>,
-    nalgebra::SMatrix<f64, NX, NU>,
-) {
+) -> Jacobians<NX, NU> {
     use nalgebra::{Const, U1};
     use num_dual::DualSVec64;
     let xd = SVector::<DualSVec64<NX>, NX>::from_fn(|i, _| DualSVec64::from_re(x[i]).derivative(i));
     let ud = u.map(DualSVec64::<NX>::from_re);
     let fx = model.rhs(&xd, &ud);
-    let a = nalgebra::SMatrix::<f64, NX, NX>::from_fn(|i, j| {
-        fx[i].eps.unwrap_generic(Const::<NX>, U1)[j]
-    });
+    let a = SMatrix::<f64, NX, NX>::from_fn(|i, j| fx[i].eps.unwrap_generic(Const::<NX>, U1)[j]);
     let xu = x.map(DualSVec64::<NU>::from_re);
     let ud = SVector::<DualSVec64<NU>, NU>::from_fn(|i, _| DualSVec64::from_re(u[i]).derivative(i));
     let fu = model.rhs(&xu, &ud);
-    let b = nalgebra::SMatrix::<f64, NX, NU>::from_fn(|i, j| {
-        fu[i].eps.unwrap_generic(Const::<NU>, U1)[j]
-    });
-    (a, b)
+    let b = SMatrix::<f64, NX, NU>::from_fn(|i, j| fu[i].eps.unwrap_generic(Const::<NU>, U1)[j]);
+    Jacobians {
+        f: fx.map(|d| d.re),
+        a,
+        b,
+    }
 }
 
 /// Error naming the first non-finite entry of a state.

@@ -97,10 +97,14 @@ impl S {
 
     /// Slips and steady tyre forces at a state (exact kinematics, section 4).
     pub fn tyres<T: Scalar>(&self, x: &SVector<T, NX>) -> TyreState<T> {
+        self.tyres_at(&Geometry::new(&self.params, x[PHI], x[DELTA]), x)
+    }
+
+    /// [`S::tyres`] with the geometry at the state's (phi, delta) already evaluated.
+    pub fn tyres_at<T: Scalar>(&self, geo: &Geometry<T>, x: &SVector<T, NX>) -> TyreState<T> {
         let p = &self.params;
-        let geo = Geometry::new(p, x[PHI], x[DELTA]);
         let w5 = [x[X1], x[Y1], x[PSID], x[PHID], x[DELTAD]];
-        let [x_r, y_r, x_f, y_f] = contact_speeds(p, &geo, &w5);
+        let [x_r, y_r, x_f, y_f] = contact_speeds(p, geo, &w5);
         let camber_f = geo.front_camber();
         let rear = self.rear.slips(x_r, y_r, x[THRD], p.geometry.rr, x[PHI]);
         let front = self.front.slips(x_f, y_f, x[THFD], p.geometry.rf, camber_f);
@@ -131,7 +135,7 @@ impl S {
         let geo = Geometry::new(p, phi, delta);
         let q = mechanics::generalized_forces(
             p,
-            &geo,
+            &geo.attitude(),
             delta,
             wv[crate::state::w::DELTAD],
             forces,
@@ -209,7 +213,7 @@ pub(crate) fn pose_rates_of(x: &SVector<f64, NX>, psi: f64) -> [f64; 3] {
 }
 
 macro_rules! impl_13_state_model {
-    ($ty:ty, $name:expr, $rhs:expr) => {
+    ($ty:ty, $name:expr, $rhs:expr $(, jacobians = $jac:expr)?) => {
         impl $crate::models::Model<{ $crate::state::NX }, { $crate::state::NU }> for $ty {
             fn name(&self) -> &'static str {
                 $name
@@ -234,6 +238,16 @@ macro_rules! impl_13_state_model {
                 #[allow(clippy::redundant_closure_call)]
                 ($rhs)(self, x, u)
             }
+            $(
+                fn jacobians(
+                    &self,
+                    x: &nalgebra::SVector<f64, { $crate::state::NX }>,
+                    u: &nalgebra::SVector<f64, { $crate::state::NU }>,
+                ) -> $crate::models::Jacobians<{ $crate::state::NX }, { $crate::state::NU }> {
+                    #[allow(clippy::redundant_closure_call)]
+                    ($jac)(self, x, u)
+                }
+            )?
             fn pose_rates(
                 &self,
                 x: &nalgebra::SVector<f64, { $crate::state::NX }>,
@@ -267,8 +281,10 @@ impl S {
     }
 }
 
-impl_13_state_model!(S, "S", |m: &S, x, u| m.rhs_with(
-    x,
-    u,
-    |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)
-));
+impl_13_state_model!(
+    S,
+    "S",
+    |m: &S, x, u| m.rhs_with(x, u, |phi, delta, wv, f, i| m
+        .mechanical(phi, delta, wv, f, i)),
+    jacobians = |m: &S, x, u| m.jacobians_by_blocks(x, u)
+);

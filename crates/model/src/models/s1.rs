@@ -122,7 +122,7 @@ fn lateral<T: Scalar>(p: &Params, x1: f64, z: &[T; NX1]) -> ([T; 4], [T; 2]) {
     let forces = [zero, zero, yr, yf];
     let q = mechanics::generalized_forces(
         p,
-        &geo,
+        &geo.attitude(),
         delta,
         deltad,
         &forces,
