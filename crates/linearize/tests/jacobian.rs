@@ -1,7 +1,11 @@
-//! The AD Jacobians against central finite differences at random states, and the
-//! exact discretization against a tightly integrated nonlinear step.
+//! The AD Jacobians against central finite differences at random states; S's block
+//! Jacobians (`Model::jacobians` of S) against plain forward AD through `S::rhs`;
+//! and the exact discretization against a tightly integrated nonlinear step.
 
 use motodyn_linearize::jacobian::linearize;
+use motodyn_model::mechanics::ForceSwitches;
+use motodyn_model::models::forward_ad;
+use motodyn_model::params::CombinedSlip;
 use motodyn_model::simulate::{ConstantInput, Integrator, Settings, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Model, Params, S, S2, S3};
@@ -83,12 +87,16 @@ fn check<M: Model<NX, NU>>(
     Ok(())
 }
 
-fn state() -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
+/// Random states over the model's range (roll to 0.9 rad, steer to 0.4 rad, slips to
+/// 30 %, tyre forces to 1.5 kN) with forward speeds from `speed`, and inputs.
+fn state_with(
+    speed: impl Strategy<Value = f64>,
+) -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
     (
         (
             -0.9..0.9f64,
             -0.4..0.4f64,
-            5.0..60.0f64,
+            speed,
             -2.0..2.0f64,
             -1.0..1.0f64,
             -2.0..2.0f64,
@@ -124,6 +132,85 @@ fn state() -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
                 (x, SVector::<f64, NU>::new(tau, trw))
             },
         )
+}
+
+fn state() -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
+    state_with(5.0..60.0f64)
+}
+
+/// S's block Jacobians equal forward AD: every entry of `[A B]` to 1e-12 of its row's
+/// largest typical contribution, `f` to 1e-13.
+fn blocks_agree(
+    s: &S,
+    x: &SVector<f64, NX>,
+    u: &SVector<f64, NU>,
+) -> std::result::Result<(), TestCaseError> {
+    let got = s.jacobians(x, u);
+    let want = forward_ad(s, x, u);
+    let scale = |j: usize| if j < NX { SCALE[j] } else { 100.0 };
+    let entry = |m: &motodyn_model::models::Jacobians<NX, NU>, i: usize, j: usize| {
+        if j < NX {
+            m.a[(i, j)]
+        } else {
+            m.b[(i, j - NX)]
+        }
+    };
+    for i in 0..NX {
+        let row = (0..NX + NU)
+            .map(|k| entry(&want, i, k).abs() * scale(k))
+            .fold(0.0, f64::max)
+            .max(1e-9);
+        prop_assert!(
+            (got.f[i] - want.f[i]).abs() < 1e-13 * (want.f[i].abs().max(row) + 1e-9),
+            "f[{}]: blocks {} AD {}",
+            STATE_NAMES[i],
+            got.f[i],
+            want.f[i]
+        );
+        for j in 0..NX + NU {
+            let (g, w) = (entry(&got, i, j), entry(&want, i, j));
+            prop_assert!(
+                (g - w).abs() * scale(j) < 1e-12 * row,
+                "d f[{}] / d {}: blocks {g} AD {w}",
+                STATE_NAMES[i],
+                if j < NX {
+                    STATE_NAMES[j]
+                } else {
+                    INPUT_NAMES[j - NX]
+                },
+            );
+        }
+    }
+    Ok(())
+}
+
+/// S with the paper's combined slip, with Pacejka's, and with the tyre and front-load
+/// forces off.
+fn s_variants() -> Vec<S> {
+    let p = Params::default();
+    let mut pacejka = p.clone();
+    pacejka.magic_formula.combined = CombinedSlip::Pacejka;
+    let free = ForceSwitches {
+        tyres: false,
+        front_load: false,
+    };
+    vec![
+        S::new(p.clone()).unwrap(),
+        S::new(pacejka).unwrap(),
+        S::with_switches(p, free).unwrap(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 200, rng_seed: RngSeed::Fixed(20261213), ..Config::default() })]
+
+    /// Down to 0.3 m/s, where the slips' low-speed regularization acts.
+    #[test]
+    fn block_jacobians_of_s_equal_forward_ad((x, u) in state_with(prop_oneof![0.3..1.0f64, 5.0..60.0f64])) {
+        for s in s_variants() {
+            blocks_agree(&s, &x, &u)?;
+        }
+    }
 }
 
 proptest! {

@@ -21,9 +21,8 @@
 //!    Cholesky factorization for all 15 columns.
 //! 5. **Relaxation** on the 15-direction duals.
 //!
-//! `S::jacobians_by_blocks` is tested against [`super::forward_ad`] at random states
-//! (`tests/jacobian_blocks.rs`) and, through `motodyn-linearize`, against central
-//! differences.
+//! `S::jacobians_by_blocks` is tested against [`super::forward_ad`] and against
+//! central differences at random states (`crates/linearize/tests/jacobian.rs`).
 
 use super::{Jacobians, S, forward_ad};
 use crate::kinematics::Geometry;
