@@ -34,7 +34,7 @@ pub struct Timing {
     pub horizon: usize,
     /// Prediction step (s); may be longer than the control period.
     pub prediction_step: f64,
-    /// Prediction model: "s3" or "s2".
+    /// Prediction model: "s3", "s2" or "s".
     pub prediction_model: ModelKind,
 }
 
