@@ -11,12 +11,14 @@
 //! and the blocks are joined by the chain rule:
 //!
 //! 1. **Geometry and energies** on hyper-dual numbers in (phi, delta): one pass gives
-//!    `M`, `dM/dphi`, `dM/ddelta`, the momentum `p = M w` with its first and mixed
-//!    second derivatives and those of `V`; two more give `d2p/dphi2`, `d2p/ddelta2`.
+//!    the momentum `p = M w` with its first and mixed second derivatives and those of
+//!    `V`; a second-order dual along each angle gives `d2p/dphi2`, `d2p/ddelta2`; `M`,
+//!    `dM/dphi`, `dM/ddelta` come from `Dual64` passes on the first pass's geometry.
 //! 2. **Tyres** ([`S::tyres_at`]) on 9-direction duals over (phi, delta, w).
-//! 3. **Lagrange's equations** ([`mechanics::lagrange_rhs`]) and the generalized
-//!    forces on 15-direction duals (13 states, 2 inputs), their inputs seeded with the
-//!    derivatives of steps 1-2: `dp/dw = M`, `d(dp/dphi)/dw = dM/dphi`, and so on.
+//! 3. **Lagrange's equations** ([`mechanics::lagrange_rhs`]) on the same 9 directions,
+//!    their inputs seeded with the derivatives of step 1: `dp/dw = M`,
+//!    `d(dp/dphi)/dw = dM/dphi`, and so on; the generalized forces, linear in the tyre
+//!    forces and the inputs, on 15-direction duals (13 states, 2 inputs).
 //! 4. **The solve** `wdot = M^-1 F` in `f64`: `d wdot = M^-1 (dF - dM wdot)`, one
 //!    Cholesky factorization for all 15 columns.
 //! 5. **Relaxation** on the 15-direction duals.
@@ -25,11 +27,12 @@
 //! central differences at random states (`crates/linearize/tests/jacobian.rs`).
 
 use super::{Jacobians, S, forward_ad};
+use crate::Scalar;
 use crate::kinematics::Geometry;
 use crate::mechanics::{self, EnergyTerms, Mat7, Vec7};
 use crate::state::*;
 use nalgebra::{Cholesky, Const, SMatrix, SVector, U1};
-use num_dual::{Derivative, Dual64, DualSVec64, HyperDual64};
+use num_dual::{Derivative, Dual2_64, Dual64, DualSVec64, HyperDual64};
 
 /// Directions of the wide dual number: the 13 states, then the 2 inputs.
 const NJ: usize = NX + NU;
@@ -71,27 +74,16 @@ fn derivatives(d: &J) -> SVector<f64, NJ> {
     d.eps.unwrap_generic(Const::<NJ>, U1)
 }
 
-/// The hyper-dual pass with `eps1` on `a` and `eps2` on `b` (each PHI or DELTA):
-/// `(p, V)` with their first and `a`-`b` second derivatives.
-fn energies(
+/// Momentum and potential at the state's (phi, delta) and `w`, on a dual number
+/// whose phi and delta are `phi`, `delta` (seeded by the caller); the geometry too.
+fn energies<D: Scalar>(
     p: &crate::Params,
-    x: &SVector<f64, NX>,
+    phi: D,
+    delta: D,
     wv: &Vec7<f64>,
-    a: usize,
-    b: usize,
-) -> (Vec7<HyperDual64>, HyperDual64, Geometry<HyperDual64>) {
-    let var = |k: usize| {
-        let mut h = HyperDual64::from_re(x[k]);
-        if a == k {
-            h = h.derivative1();
-        }
-        if b == k {
-            h = h.derivative2();
-        }
-        h
-    };
-    let geo = Geometry::new(p, var(PHI), var(DELTA));
-    let mom = mechanics::momentum(p, &geo, &wv.map(HyperDual64::from_re));
+) -> (Vec7<D>, D, Geometry<D>) {
+    let geo = Geometry::new(p, phi, delta);
+    let mom = mechanics::momentum(p, &geo, &wv.map(D::from));
     let v = mechanics::potential(p, &geo);
     (mom, v, geo)
 }
@@ -109,9 +101,18 @@ impl S {
         let wv = Vec7::from([x[X1], x[Y1], x[PSID], x[PHID], x[DELTAD], x[THRD], x[THFD]]);
 
         // 1. Geometry and energies.
-        let (mom_pd, v_pd, geo_pd) = energies(p, x, &wv, PHI, DELTA);
-        let (mom_pp, v_pp, _) = energies(p, x, &wv, PHI, PHI);
-        let (mom_dd, v_dd, _) = energies(p, x, &wv, DELTA, DELTA);
+        // Hyper-dual in (phi, delta): first and mixed second derivatives; then a
+        // second-order dual along each angle for d2/dphi2 and d2/ddelta2.
+        let (phi, delta) = (x[PHI], x[DELTA]);
+        let (mom_pd, v_pd, geo_pd) = energies(
+            p,
+            HyperDual64::from_re(phi).derivative1(),
+            HyperDual64::from_re(delta).derivative2(),
+            &wv,
+        );
+        let along = |a: f64| Dual2_64::from_re(a).derivative();
+        let (mom_pp, v_pp, _) = energies(p, along(phi), Dual2_64::from_re(delta), &wv);
+        let (mom_dd, v_dd, _) = energies(p, Dual2_64::from_re(phi), along(delta), &wv);
         // M and its first derivatives: one dual pass per angle on that geometry.
         let m_phi_pass = mechanics::mass_matrix(p, &geo_pd.map(|h| Dual64::new(h.re, h.eps1)));
         let m_del_pass = mechanics::mass_matrix(p, &geo_pd.map(|h| Dual64::new(h.re, h.eps2)));
@@ -119,9 +120,10 @@ impl S {
         let m_phi: Mat7<f64> = m_phi_pass.map(|e| e.eps);
         let m_del: Mat7<f64> = m_del_pass.map(|e| e.eps);
 
-        // Seeds: value, d/dphi, d/ddelta, d/dw (a row of a 7x7 matrix).
+        // Seeds over (phi, delta, w): value, d/dphi, d/ddelta, d/dw (a row of a 7x7
+        // matrix).
         let seed = |re: f64, d_phi: f64, d_del: f64, d_w: Option<(&Mat7<f64>, usize)>| {
-            let mut e = SVector::<f64, NJ>::zeros();
+            let mut e = SVector::<f64, NT>::zeros();
             e[PHI] = d_phi;
             e[DELTA] = d_del;
             if let Some((mat, i)) = d_w {
@@ -129,7 +131,7 @@ impl S {
                     e[X1 + k] = mat[(i, k)];
                 }
             }
-            seeded(re, e)
+            T9::new(re, Derivative::some(e))
         };
         let energy = EnergyTerms {
             p: Vec7::from_fn(|i, _| {
@@ -139,7 +141,7 @@ impl S {
             p_phi: Vec7::from_fn(|i, _| {
                 seed(
                     mom_pd[i].eps1,
-                    mom_pp[i].eps1eps2,
+                    mom_pp[i].v2,
                     mom_pd[i].eps1eps2,
                     Some((&m_phi, i)),
                 )
@@ -148,12 +150,12 @@ impl S {
                 seed(
                     mom_pd[i].eps2,
                     mom_pd[i].eps1eps2,
-                    mom_dd[i].eps1eps2,
+                    mom_dd[i].v2,
                     Some((&m_del, i)),
                 )
             }),
-            v_phi: seed(v_pd.eps1, v_pp.eps1eps2, v_pd.eps1eps2, None),
-            v_delta: seed(v_pd.eps2, v_pd.eps1eps2, v_dd.eps1eps2, None),
+            v_phi: seed(v_pd.eps1, v_pp.v2, v_pd.eps1eps2, None),
+            v_delta: seed(v_pd.eps2, v_pd.eps1eps2, v_dd.v2, None),
         };
 
         // 2. Tyres over (phi, delta, w).
@@ -166,10 +168,13 @@ impl S {
         let ty = self.tyres_at(&geo9, &x9);
         let steady = ty.steady.map(widen);
 
-        // 3. Generalized forces and Lagrange's equations over all 15 directions.
+        // 3. Lagrange's equations F = L(phi, delta, w) + Q: L over (phi, delta, w), the
+        // generalized forces Q (linear in the tyre forces and inputs) over all 15
+        // directions.
+        let w9 = Vec7::from_fn(|k, _| x9[X1 + k]);
+        let l = mechanics::lagrange_rhs(&w9, &energy, &Vec7::from_element(T9::from_re(0.0)));
         let xj = SVector::<J, NX>::from_fn(|i, _| variable(x[i], i));
         let uj = SVector::<J, NU>::from_fn(|i, _| variable(u[i], NX + i));
-        let wj = Vec7::from_fn(|k, _| xj[X1 + k]);
         let q = mechanics::generalized_forces(
             p,
             &geo_pd.attitude().map(first_order::<NJ>),
@@ -179,7 +184,6 @@ impl S {
             &[uj[TAU], uj[TRW]],
             self.switches,
         );
-        let f = mechanics::lagrange_rhs(&wj, &energy, &q);
 
         // 4. wdot = M^-1 F and d wdot = M^-1 (dF - dM wdot).
         let Some(chol) = Cholesky::new(m) else {
@@ -187,8 +191,14 @@ impl S {
             // energy); should rounding ever say otherwise, take the plain AD path.
             return forward_ad(self, x, u);
         };
-        let wd = chol.solve(&f.map(|d| d.re));
-        let mut df = SMatrix::<f64, 7, NJ>::from_fn(|i, j| derivatives(&f[i])[j]);
+        let wd = chol.solve(&Vec7::from_fn(|i, _| l[i].re + q[i].re));
+        let mut df = SMatrix::<f64, 7, NJ>::zeros();
+        for i in 0..7 {
+            let (dl, dq) = (l[i].eps.unwrap_generic(Const::<NT>, U1), derivatives(&q[i]));
+            for j in 0..NJ {
+                df[(i, j)] = dq[j] + if j < NT { dl[j] } else { 0.0 };
+            }
+        }
         let dm_phi = m_phi * wd;
         let dm_del = m_del * wd;
         for i in 0..7 {
