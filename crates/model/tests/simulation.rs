@@ -133,13 +133,9 @@ fn the_motorcycle_without_rider_falls_and_the_fall_time_converges() {
     x0[X1] = 5.0;
     x0[THRD] = 5.0 / 0.3048;
     x0[THFD] = 5.0 / 0.3048;
-    let fall = |rtol: f64| {
+    let fall = |integrator: Integrator| {
         let st = Settings {
-            integrator: Integrator::Dopri5 {
-                rtol,
-                atol: rtol,
-                h_max: 0.01,
-            },
+            integrator,
             t_end: 10.0,
             ..Settings::default()
         };
@@ -157,25 +153,16 @@ fn the_motorcycle_without_rider_falls_and_the_fall_time_converges() {
             o => panic!("{o:?}"),
         }
     };
-    let (a, b) = (fall(1e-7), fall(1e-9));
+    let dopri = |rtol: f64| {
+        fall(Integrator::Dopri5 {
+            rtol,
+            atol: rtol,
+            h_max: 0.01,
+        })
+    };
+    let (a, b) = (dopri(1e-7), dopri(1e-9));
     assert!(a > 0.3 && a < 10.0);
     assert!((a - b).abs() < 1e-4, "{a} vs {b}");
-    let st = Settings {
-        integrator: Integrator::Rk4 { h: 5e-4 },
-        t_end: 10.0,
-        ..Settings::default()
-    };
-    match simulate(
-        &s,
-        &x0,
-        [0.0; 3],
-        &ConstantInput(SVector::<f64, NU>::zeros()),
-        &st,
-    )
-    .unwrap()
-    .outcome
-    {
-        Outcome::Fell { t } => assert!((t - b).abs() < 1e-4, "RK4 {t} vs DOPRI5 {b}"),
-        o => panic!("{o:?}"),
-    }
+    let t = fall(Integrator::Rk4 { h: 5e-4 });
+    assert!((t - b).abs() < 1e-4, "RK4 {t} vs DOPRI5 {b}");
 }
