@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         entries.extend(e);
     }
-    let files = mpc::write_outputs(&scenario, &settings, &entries, &out)?;
+    let files = mpc::write_outputs(&scenario, Some(&settings), &entries, &out)?;
     println!("\n{}", mpc::table(&entries));
     println!("wrote {} files into {}", files.len(), out.display());
     Ok(())

@@ -10,9 +10,11 @@
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params, S3};
-use motodyn_mpc::closed_loop::{ControllerKind, run};
-use motodyn_mpc::controller::{Mpc, Prediction};
+use motodyn_mpc::builtin::ControllerKind;
+use motodyn_mpc::closed_loop::run;
+use motodyn_mpc::mpc::Mpc;
 use motodyn_mpc::osqp_backend::OsqpMirror;
+use motodyn_mpc::prediction::Prediction;
 use motodyn_mpc::settings::MpcSettings;
 use std::collections::BTreeMap;
 
@@ -32,10 +34,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = Scenario::reference();
     let settings = MpcSettings::default();
     // The closed loop gives the sequence of states; replaying it reproduces the QPs.
-    let closed = run(&s, ModelKind::S3, &ControllerKind::Mpc(settings.clone()))?;
+    let closed = run(
+        &s,
+        ModelKind::S3,
+        &mut ControllerKind::Mpc(settings.clone()).build(),
+    )?;
     let bike = S3::new(Params::default())?;
     let t = steady_turn(&bike, s.turn.speed, s.turn.roll, &TrimOptions::default())?;
-    let pred = Prediction::new(&bike, &s, t.reference());
+    let pred = Prediction::new(bike, &s, t.reference());
     let mut mpc = Mpc::new(settings, pred);
     let brake = s.brake_profile();
     let mut mirror: Option<OsqpMirror> = None;

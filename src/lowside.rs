@@ -2,7 +2,7 @@
 //!
 //! For each model of the scenario: its own steady turn ([`motodyn_linearize::trim`]),
 //! the rider about that turn with the brake profile and the steering lock
-//! ([`motodyn_model::scenario::LowsideLaw`]), one adaptive run to the fall or the end
+//! ([`motodyn_model::laws::LowsideLaw`]), one adaptive run to the fall or the end
 //! time, and the figures of the summary. [`write_outputs`] writes one CSV per model,
 //! `summary.json` and the plots of the paper's Figs. 10-16.
 
@@ -11,7 +11,8 @@ use motodyn_analysis::plot::{Figure, Panel, Series};
 use motodyn_analysis::table::Table;
 use motodyn_analysis::text::{TextTable, opt};
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
-use motodyn_model::scenario::{InputParts, LowsideLaw, Scenario};
+use motodyn_model::laws::{InputParts, LowsideLaw};
+use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{EventSignal, Outcome, Threshold, Trajectory, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Bike, ModelKind, Params, S, S2, S3};

@@ -384,7 +384,7 @@ fn run(cli: Cli) -> Result<()> {
                 scn.name, plant, settings.mpc.prediction_model
             );
             let entries = mpc::study(&scn, kind, &settings, &caps)?;
-            let files = mpc::write_outputs(&scn, &settings, &entries, &out)?;
+            let files = mpc::write_outputs(&scn, Some(&settings), &entries, &out)?;
             println!("\n{}", mpc::table(&entries));
             println!("wrote {} files into {}", files.len(), out.display());
             Ok(())

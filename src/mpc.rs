@@ -1,6 +1,7 @@
 //! The controller study of SCENARIOS.md ("The controller problem"): rider alone,
-//! the best fixed brake cap, and the MPC, on plant S3 and plant S; `summary.json`,
-//! a table, CSVs and plots.
+//! the best fixed brake cap, the MPC and the LQR, on plant S3 and plant S;
+//! `summary.json`, a table, CSVs and plots. [`summarize`], [`write_outputs`] and
+//! [`figures`] take the runs of any controller, built-in or a user's.
 
 use crate::error::{Error, Result};
 use motodyn_analysis::plot::{Corner, Figure, Panel, Series};
@@ -10,7 +11,9 @@ use motodyn_model::ModelKind;
 use motodyn_model::models::SIGNAL_NAMES;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
-use motodyn_mpc::closed_loop::{ClosedLoopRun, ControllerKind, run};
+use motodyn_mpc::builtin::ControllerKind;
+use motodyn_mpc::closed_loop::{Clamps, ClosedLoopRun, run};
+use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::settings::MpcSettings;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -44,9 +47,9 @@ pub struct Iterations {
 pub struct RunSummary {
     /// Plant model.
     pub plant: &'static str,
-    /// "rider", "fixed_cap" or "mpc".
-    pub controller: &'static str,
-    /// The MPC's prediction model (null otherwise).
+    /// The controller's name: "rider", "fixed_cap", "mpc", "lqr", or a user's.
+    pub controller: String,
+    /// The prediction model of a model-based controller (MPC, LQR; null otherwise).
     pub prediction_model: Option<&'static str>,
     /// The brake cap (fixed_cap only), N m.
     pub cap_nm: Option<f64>,
@@ -64,7 +67,8 @@ pub struct RunSummary {
     pub x1_end_mps: f64,
     /// QP solve time (ms).
     pub qp_solve_ms: Option<Spread>,
-    /// Whole controller step time (ms): linearization, discretization, QP.
+    /// Whole controller step time (ms), measured by the loop around each step
+    /// (for the MPC: linearization, discretization, QP).
     pub step_ms: Option<Spread>,
     /// QP iterations.
     pub qp_iterations: Option<Iterations>,
@@ -72,6 +76,8 @@ pub struct RunSummary {
     pub qp_status_counts: Option<BTreeMap<String, usize>>,
     /// Fallbacks used.
     pub fallbacks: Option<usize>,
+    /// Commands the loop clamped to its rules (brake, |tau_add|, its rate).
+    pub clamps: Clamps,
 }
 
 fn spread(v: &[f64], scale: f64) -> Option<Spread> {
@@ -96,10 +102,10 @@ pub fn summarize(
 ) -> RunSummary {
     let idx = |n: &str| SIGNAL_NAMES.iter().position(|s| *s == n).unwrap_or(0);
     let (sx, af) = (idx("sigma_x_r"), idx("alpha_eq_f"));
-    let q = r.qp.as_ref();
+    let q = r.solver.as_ref();
     RunSummary {
         plant: r.plant,
-        controller: r.controller,
+        controller: r.controller.clone(),
         prediction_model: prediction,
         cap_nm: cap,
         fall_time_s: r.fall_time,
@@ -109,7 +115,7 @@ pub fn summarize(
         brake_impulse_ratio: r.brake_impulse_ratio(BRAKE_WINDOW.0, BRAKE_WINDOW.1),
         x1_end_mps: r.samples.last().map_or(f64::NAN, |s| s.x[X1]),
         qp_solve_ms: q.and_then(|q| spread(&q.solve_times, 1e3)),
-        step_ms: q.and_then(|q| spread(&q.step_times, 1e3)),
+        step_ms: spread(&r.step_times, 1e3),
         qp_iterations: q.and_then(|q| {
             let it: Vec<f64> = q.iterations.iter().map(|v| f64::from(*v)).collect();
             spread(&it, 1.0).map(|s| Iterations {
@@ -119,6 +125,7 @@ pub fn summarize(
         }),
         qp_status_counts: q.map(|q| q.statuses.clone()),
         fallbacks: q.map(|q| q.fallbacks),
+        clamps: r.clamps,
     }
 }
 
@@ -139,7 +146,8 @@ pub struct Entry {
 pub fn best_cap(scenario: &Scenario, plant: ModelKind, caps: &[f64]) -> Result<Option<Entry>> {
     let mut best: Option<Entry> = None;
     for &c in caps {
-        let r = run(scenario, plant, &ControllerKind::FixedCap(c)).map_err(Error::from)?;
+        let r =
+            run(scenario, plant, &mut ControllerKind::FixedCap(c).build()).map_err(Error::from)?;
         if r.fall_time.is_none() && best.as_ref().is_none_or(|b| b.summary.cap_nm < Some(c)) {
             let summary = summarize(&r, None, Some(c));
             best = Some(Entry { run: r, summary });
@@ -148,7 +156,8 @@ pub fn best_cap(scenario: &Scenario, plant: ModelKind, caps: &[f64]) -> Result<O
     Ok(best)
 }
 
-/// Rider, best fixed cap, MPC (S3 prediction) and MPC with S2 prediction on `plant`.
+/// Rider, best fixed cap, MPC (S3 prediction), MPC with S2 prediction and the LQR
+/// (fixed gain, the settings' weights) on `plant`.
 ///
 /// # Errors
 /// A run fails.
@@ -159,7 +168,7 @@ pub fn study(
     caps: &[f64],
 ) -> Result<Vec<Entry>> {
     let mut out = Vec::new();
-    let rider = run(scenario, plant, &ControllerKind::Rider)?;
+    let rider = run(scenario, plant, &mut ControllerKind::Rider.build())?;
     out.push(Entry {
         summary: summarize(&rider, None, None),
         run: rider,
@@ -176,12 +185,18 @@ pub fn study(
         }
         let mut s = settings.clone();
         s.mpc.prediction_model = model;
-        let r = run(scenario, plant, &ControllerKind::Mpc(s))?;
+        let r = run(scenario, plant, &mut ControllerKind::Mpc(s).build())?;
         out.push(Entry {
             summary: summarize(&r, Some(model_name(model)), None),
             run: r,
         });
     }
+    let lqr = ControllerKind::Lqr(settings.clone(), Schedule::Fixed);
+    let r = run(scenario, plant, &mut lqr.build())?;
+    out.push(Entry {
+        summary: summarize(&r, Some(model_name(settings.mpc.prediction_model)), None),
+        run: r,
+    });
     Ok(out)
 }
 
@@ -197,9 +212,10 @@ fn model_name(k: ModelKind) -> &'static str {
 
 /// A run's label in tables and legends.
 pub fn label(s: &RunSummary) -> String {
-    match (s.controller, s.prediction_model, s.cap_nm) {
+    match (s.controller.as_str(), s.prediction_model, s.cap_nm) {
         ("fixed_cap", _, Some(c)) => format!("fixed cap {c:.0} N m"),
         ("mpc", Some(p), _) => format!("MPC ({p} prediction)"),
+        ("lqr", Some(p), _) => format!("LQR ({p} model)"),
         (c, _, _) => c.to_string(),
     }
 }
@@ -218,6 +234,7 @@ pub fn table(entries: &[Entry]) -> String {
         "step ms med/p99/max",
         "QP iters med/max",
         "fallbacks",
+        "clamps",
     ]);
     for e in entries {
         let s = &e.summary;
@@ -236,6 +253,7 @@ pub fn table(entries: &[Entry]) -> String {
             s.qp_iterations
                 .map_or("-".into(), |i| format!("{:.0}/{:.0}", i.median, i.max)),
             s.fallbacks.map_or("-".into(), |f| f.to_string()),
+            s.clamps.total().to_string(),
         ]);
     }
     t.render()
@@ -244,7 +262,7 @@ pub fn table(entries: &[Entry]) -> String {
 #[derive(Serialize)]
 struct SummaryFile<'a> {
     scenario: &'a str,
-    controller_settings: &'a MpcSettings,
+    controller_settings: Option<&'a MpcSettings>,
     runs: Vec<&'a RunSummary>,
 }
 
@@ -256,7 +274,7 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
 }
 
 fn stem(s: &RunSummary) -> String {
-    let c = match (s.controller, s.prediction_model) {
+    let c = match (s.controller.as_str(), s.prediction_model) {
         ("mpc", Some(p)) => format!("mpc_{}", p.to_ascii_lowercase()),
         (c, _) => c.to_string(),
     };
@@ -309,12 +327,14 @@ pub fn run_table(r: &ClosedLoopRun) -> Table {
 }
 
 /// Write `summary.json`, `summary.txt`, one CSV per run and the figures per plant.
+/// `settings`: the MPC / LQR settings the runs used, if any (written into
+/// `summary.json`).
 ///
 /// # Errors
 /// A file cannot be written.
 pub fn write_outputs(
     scenario: &Scenario,
-    settings: &MpcSettings,
+    settings: Option<&MpcSettings>,
     entries: &[Entry],
     dir: &Path,
 ) -> Result<Vec<PathBuf>> {

@@ -104,8 +104,8 @@ pub struct TurnTrim {
 
 impl TurnTrim {
     /// The turn as a rider's reference (roll, steer, yaw rate, torque).
-    pub fn reference(&self) -> motodyn_model::scenario::TurnReference {
-        motodyn_model::scenario::TurnReference {
+    pub fn reference(&self) -> motodyn_model::laws::TurnReference {
+        motodyn_model::laws::TurnReference {
             phi: self.roll,
             delta: self.delta,
             psid: self.psid,

@@ -42,6 +42,7 @@
 
 pub mod error;
 pub mod kinematics;
+pub mod laws;
 pub mod mechanics;
 pub mod models;
 pub mod params;

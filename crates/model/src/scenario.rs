@@ -2,26 +2,22 @@
 //!
 //! A [`Scenario`] (TOML, unknown keys rejected) holds every number of a run: the
 //! turn (speed, roll), the rider's gains, the brake profile with its wheel-lock
-//! guard, the steering lock, and the run settings. The laws built from it:
+//! guard, the steering lock, the limits of an active-safety system's actuators, and
+//! the run settings. The laws built from it live in [`crate::laws`]:
 //!
 //! - [`RiderLaw`]: the linear regulator about a turn, with its roll integrator;
 //! - [`BrakeProfile`]: piecewise-linear rear torque demand times
 //!   `tanh(thrd / lock_guard_rate)`;
 //! - [`SteeringLock`]: spring and damper on delta beyond the lock angle;
-//! - [`LowsideLaw`]: the three together as an [`InputLaw`] of the 13-state models
+//! - [`LowsideLaw`]: the three together as an `InputLaw` of the 13-state models
 //!   (`tau = rider + lock`, `Trw = applied brake`), the rider's integral of
 //!   `phi - phi_t` its one internal state.
-//!
-//! The steering lock acts between the front and rear frames about the steering
-//! axis, exactly as the rider's steering torque does, so it enters as a part of the
-//! input `tau`.
 
 use crate::error::{ModelError, Result};
+use crate::laws::{BrakeProfile, LowsideLaw, RiderLaw, SteeringLock, TurnReference};
 use crate::models::ModelKind;
 use crate::params::Params;
-use crate::simulate::{InputLaw, Integrator, Settings};
-use crate::state::*;
-use nalgebra::SVector;
+use crate::simulate::{Integrator, Settings};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -52,6 +48,11 @@ pub struct Scenario {
     pub brake: Brake,
     /// The steering lock.
     pub steering_lock: SteeringLockParams,
+    /// Limits of an active-safety system's actuators, enforced by the closed loop
+    /// for every controller. The one optional section: SCENARIOS.md's values if
+    /// absent.
+    #[serde(default)]
+    pub actuators: Actuators,
     /// Run settings.
     pub run: Run,
     /// Directory the scenario was read from (for a relative `params` path).
@@ -109,6 +110,27 @@ pub struct SteeringLockParams {
     pub stiffness: f64,
     /// Damper beyond the lock (N m s/rad).
     pub damping: f64,
+}
+
+/// What an active-safety system may do (SCENARIOS.md, "The controller problem"):
+/// the brake only ever reduced from the rider's demand, and an added steering
+/// torque within these bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuators {
+    /// |tau_add| limit (N m).
+    pub tau_add_max: f64,
+    /// |d tau_add / dt| limit (N m/s), between control steps.
+    pub tau_add_rate_max: f64,
+}
+
+impl Default for Actuators {
+    fn default() -> Self {
+        Self {
+            tau_add_max: 30.0,
+            tau_add_rate_max: 500.0,
+        }
+    }
 }
 
 /// Run settings.
@@ -269,6 +291,15 @@ impl Scenario {
                 return Err(bad(f, v, "must be finite and not negative"));
             }
         }
+        let a = &self.actuators;
+        if !(a.tau_add_max.is_finite() && a.tau_add_max >= 0.0) {
+            return Err(bad(
+                "actuators.tau_add_max",
+                a.tau_add_max,
+                "must be finite and not negative",
+            ));
+        }
+        positive("actuators.tau_add_rate_max", a.tau_add_rate_max)?;
         let r = &self.run;
         positive("run.t_end", r.t_end)?;
         positive("run.output_dt", r.output_dt)?;
@@ -364,171 +395,6 @@ impl Scenario {
             brake: self.brake_profile(),
             lock: self.steering_lock(),
         }
-    }
-}
-
-/// Piecewise-linear rear torque demand with the wheel-lock guard.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BrakeProfile {
-    /// Knot times (s), strictly increasing.
-    pub times: Vec<f64>,
-    /// Demand at the knots (N m).
-    pub torques: Vec<f64>,
-    /// Guard rate (rad/s).
-    pub lock_guard_rate: f64,
-}
-
-impl BrakeProfile {
-    /// No braking at all.
-    pub fn none() -> Self {
-        Self {
-            times: vec![0.0],
-            torques: vec![0.0],
-            lock_guard_rate: 1.0,
-        }
-    }
-
-    /// The demanded rear torque at `t` (N m): linear between knots, held outside.
-    pub fn demand(&self, t: f64) -> f64 {
-        let (ts, vs) = (&self.times, &self.torques);
-        if t <= ts[0] {
-            return vs[0];
-        }
-        let n = ts.len();
-        if t >= ts[n - 1] {
-            return vs[n - 1];
-        }
-        let k = ts.partition_point(|&tk| tk <= t);
-        let (t0, t1, v0, v1) = (ts[k - 1], ts[k], vs[k - 1], vs[k]);
-        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
-    }
-
-    /// The wheel-lock guard factor `tanh(thrd / rate)`.
-    pub fn guard(&self, thrd: f64) -> f64 {
-        (thrd / self.lock_guard_rate).tanh()
-    }
-
-    /// The applied rear torque at `t` with rear spin `thrd` (N m).
-    pub fn applied(&self, t: f64, thrd: f64) -> f64 {
-        self.demand(t) * self.guard(thrd)
-    }
-}
-
-/// Spring and damper on delta beyond the lock angle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SteeringLock {
-    /// Lock angle (rad).
-    pub angle: f64,
-    /// Spring (N m/rad).
-    pub stiffness: f64,
-    /// Damper (N m s/rad).
-    pub damping: f64,
-}
-
-impl SteeringLock {
-    /// The lock torque on delta (N m): zero within the lock.
-    pub fn torque(&self, delta: f64, deltad: f64) -> f64 {
-        let over = delta.abs() - self.angle;
-        if over > 0.0 {
-            -delta.signum() * self.stiffness * over - self.damping * deltad
-        } else {
-            0.0
-        }
-    }
-}
-
-/// The turn the rider regulates about.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TurnReference {
-    /// Roll (rad).
-    pub phi: f64,
-    /// Steering angle (rad).
-    pub delta: f64,
-    /// Yaw rate (rad/s).
-    pub psid: f64,
-    /// Steering torque (N m).
-    pub tau: f64,
-}
-
-/// The rider's steering law (SCENARIOS.md).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RiderLaw {
-    /// Gains.
-    pub gains: RiderGains,
-    /// The turn.
-    pub turn: TurnReference,
-}
-
-impl RiderLaw {
-    /// Steering torque (N m) at state `x` with the integral of `phi - phi_t` equal to
-    /// `integral` (rad s).
-    pub fn torque(&self, x: &SVector<f64, NX>, integral: f64) -> f64 {
-        let (g, r) = (&self.gains, &self.turn);
-        r.tau
-            + g.k_phi * (x[PHI] - r.phi)
-            + g.k_delta * (x[DELTA] - r.delta)
-            + g.k_psid * (x[PSID] - r.psid)
-            + g.k_phid * x[PHID]
-            + g.k_deltad * x[DELTAD]
-            + g.k_int * integral
-    }
-
-    /// Rate of the integrator state.
-    pub fn integral_rate(&self, x: &SVector<f64, NX>) -> f64 {
-        x[PHI] - self.turn.phi
-    }
-}
-
-/// Rider, brake and steering lock together.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LowsideLaw {
-    /// Rider.
-    pub rider: RiderLaw,
-    /// Brake.
-    pub brake: BrakeProfile,
-    /// Steering lock.
-    pub lock: SteeringLock,
-}
-
-/// The parts of the inputs at one instant, for reports.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InputParts {
-    /// Rider's steering torque (N m).
-    pub tau_rider: f64,
-    /// Steering-lock torque (N m).
-    pub tau_lock: f64,
-    /// Demanded rear torque (N m).
-    pub trw_demand: f64,
-    /// Applied rear torque (N m).
-    pub trw_applied: f64,
-}
-
-impl LowsideLaw {
-    /// The parts of the inputs at `(t, x, integral)`.
-    pub fn parts(&self, t: f64, x: &SVector<f64, NX>, integral: f64) -> InputParts {
-        let demand = self.brake.demand(t);
-        InputParts {
-            tau_rider: self.rider.torque(x, integral),
-            tau_lock: self.lock.torque(x[DELTA], x[DELTAD]),
-            trw_demand: demand,
-            trw_applied: demand * self.brake.guard(x[THRD]),
-        }
-    }
-}
-
-impl InputLaw<NX, NU> for LowsideLaw {
-    fn internal_names(&self) -> Vec<String> {
-        vec!["rider_int_phi".to_string()]
-    }
-    fn internal_initial(&self) -> Vec<f64> {
-        vec![0.0]
-    }
-    fn input(&self, t: f64, x: &SVector<f64, NX>, z: &[f64]) -> SVector<f64, NU> {
-        let p = self.parts(t, x, z[0]);
-        SVector::<f64, NU>::new(p.tau_rider + p.tau_lock, p.trw_applied)
-    }
-    fn internal_rates(&self, _t: f64, x: &SVector<f64, NX>, _z: &[f64], dz: &mut [f64]) {
-        dz[0] = self.rider.integral_rate(x);
     }
 }
 

@@ -8,8 +8,10 @@ use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S3};
-use motodyn_mpc::closed_loop::{ControllerKind, run};
-use motodyn_mpc::controller::{Mpc, Prediction};
+use motodyn_mpc::builtin::ControllerKind;
+use motodyn_mpc::closed_loop::run;
+use motodyn_mpc::mpc::Mpc;
+use motodyn_mpc::prediction::Prediction;
 use motodyn_mpc::settings::MpcSettings;
 use std::hint::black_box;
 
@@ -18,7 +20,7 @@ fn bench(c: &mut Criterion) {
     let closed = run(
         &s,
         ModelKind::S3,
-        &ControllerKind::Mpc(MpcSettings::default()),
+        &mut ControllerKind::Mpc(MpcSettings::default()).build(),
     )
     .unwrap();
     let window: Vec<_> = closed
@@ -28,7 +30,7 @@ fn bench(c: &mut Criterion) {
         .collect();
     let bike = S3::new(Params::default()).unwrap();
     let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
-    let pred = Prediction::new(&bike, &s, t.reference());
+    let pred = Prediction::new(bike, &s, t.reference());
     let mut mpc = Mpc::new(MpcSettings::default(), pred);
     let brake = s.brake_profile();
     mpc.step(&window[0].x, window[0].z, brake.demand(window[0].t))

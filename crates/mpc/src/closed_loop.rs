@@ -1,51 +1,28 @@
-//! The closed loop: the plant (nonlinear S3 or S, adaptive DOPRI5) between control
-//! steps, the rider always steering and demanding the brake as in the lowside
-//! scenario, and one of three controllers deciding what reaches the wheel:
+//! The closed loop: the plant (nonlinear S3, S or S2, adaptive DOPRI5) between
+//! control steps, the rider always steering and demanding the brake as in the
+//! lowside scenario, and a [`Controller`] deciding what reaches the wheel.
 //!
-//! - `Rider`: nothing between the rider and the bike;
-//! - `FixedCap(cap)`: the rear brake clipped to `-cap`;
-//! - `Mpc`: the model-predictive controller ([`crate::controller`]), which may take
-//!   brake away (never add it) and add a bounded steering torque.
-//!
-//! The controller sees the plant's state (13 states and the rider's integrator) at
-//! each control step; its decision is held until the next. Inside a control period
-//! the rider's torque, the steering lock and the wheel-lock guard act continuously,
-//! and the applied brake is `max(command, demand(t)) tanh(thrd / rate)`, so it never
-//! exceeds the rider's demand even while that ramps.
+//! The loop is generic over the controller and knows none by name. At each control
+//! step it hands the controller an [`Observation`] (time, the plant's 13 states,
+//! the rider's integrator, brake demand and steering torque), enforces the rules
+//! of every controller on the [`Command`] (the scenario's `[actuators]`: never more
+//! brake than the rider, never drive, `|tau_add|` and its rate bounded), counts the
+//! clamps, and holds the command over the period. Inside a control period the
+//! rider's torque, the steering lock and the wheel-lock guard act continuously,
+//! and the applied brake is `max(command, demand(t)) tanh(thrd / rate)`, so it
+//! never exceeds the rider's demand even while that ramps.
 
-use crate::controller::{Decision, Mpc, Prediction};
+use crate::controller::{Command, Controller, DEFAULT_PERIOD, LoopContext, Observation};
 use crate::error::{MpcError, Result};
-use crate::settings::MpcSettings;
-use clarabel::solver::SolverStatus;
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
-use motodyn_model::scenario::{BrakeProfile, RiderLaw, Scenario, SteeringLock};
+use motodyn_model::laws::{BrakeProfile, RiderLaw, SteeringLock};
+use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{InputLaw, Integrator, Outcome, Settings, simulate};
 use motodyn_model::state::*;
-use motodyn_model::{Bike, ModelKind, S, S2, S3};
+use motodyn_model::{Bike, ModelKind, Params, S, S2, S3};
 use nalgebra::SVector;
 use std::collections::BTreeMap;
-
-/// Which controller.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControllerKind {
-    /// The rider alone.
-    Rider,
-    /// The rear brake clipped to this torque (N m, positive).
-    FixedCap(f64),
-    /// The MPC with these settings.
-    Mpc(MpcSettings),
-}
-
-impl ControllerKind {
-    /// Short name for reports: "rider", "fixed_cap", "mpc".
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Rider => "rider",
-            Self::FixedCap(_) => "fixed_cap",
-            Self::Mpc(_) => "mpc",
-        }
-    }
-}
+use std::time::Instant;
 
 /// The plant's input law over one control period.
 struct PlantLaw {
@@ -109,21 +86,35 @@ pub struct Sample {
     pub signals: Vec<f64>,
 }
 
-/// Figures of the controller.
+/// Figures of a controller's solver, aggregated over the run.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct QpStats {
-    /// Per-step QP solve times (s).
+pub struct SolverStats {
+    /// Per-step solve times (s).
     pub solve_times: Vec<f64>,
-    /// Per-step total step times (s).
-    pub step_times: Vec<f64>,
     /// Per-step iterations.
     pub iterations: Vec<u32>,
     /// Status counts.
     pub statuses: BTreeMap<String, usize>,
     /// Fallbacks used.
     pub fallbacks: usize,
-    /// QP size (variables, constraints).
-    pub size: Option<(usize, usize)>,
+}
+
+/// How often the loop clamped a command, per rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct Clamps {
+    /// Brake commands outside `[demand, 0]` (more brake than the rider, or drive).
+    pub brake: usize,
+    /// `|tau_add|` above the scenario's `actuators.tau_add_max`.
+    pub tau_add: usize,
+    /// `tau_add` changing faster than `actuators.tau_add_rate_max`.
+    pub tau_add_rate: usize,
+}
+
+impl Clamps {
+    /// All clamps.
+    pub fn total(&self) -> usize {
+        self.brake + self.tau_add + self.tau_add_rate
+    }
 }
 
 /// A closed-loop run.
@@ -132,36 +123,39 @@ pub struct ClosedLoopRun {
     /// Plant model name.
     pub plant: &'static str,
     /// Controller name.
-    pub controller: &'static str,
+    pub controller: String,
     /// The plant's turn.
     pub trim: TurnTrim,
+    /// The control period (s).
+    pub period: f64,
     /// Samples at the control rate (and the fall).
     pub samples: Vec<Sample>,
     /// Fall time (s), if it fell.
     pub fall_time: Option<f64>,
-    /// Controller figures (MPC only).
-    pub qp: Option<QpStats>,
+    /// Per-step controller times (s), measured by the loop around `step`.
+    pub step_times: Vec<f64>,
+    /// The controller's solver figures, if it reported any.
+    pub solver: Option<SolverStats>,
+    /// Commands the loop clamped.
+    pub clamps: Clamps,
 }
 
-fn status_name(s: SolverStatus) -> String {
-    format!("{s:?}")
-}
-
-/// Run `controller` on `plant` in `scenario` (its first model entry is ignored: the
+/// Run `controller` on `plant` in `scenario` (its `models` list is ignored: the
 /// plant is given here).
 ///
 /// # Errors
-/// The plant's turn does not exist; a simulation fails; the QP cannot be set up.
-pub fn run(
+/// The plant's turn does not exist; a simulation fails; the controller fails to
+/// reset or at a step, or returns a command that is not a number.
+pub fn run<C: Controller + ?Sized>(
     scenario: &Scenario,
     plant: ModelKind,
-    controller: &ControllerKind,
+    controller: &mut C,
 ) -> Result<ClosedLoopRun> {
-    let params = scenario.load_params()?;
+    let p = scenario.load_params()?;
     match plant {
-        ModelKind::S3 => run_with(scenario, &S3::new(params.clone())?, controller, &params),
-        ModelKind::S => run_with(scenario, &S::new(params.clone())?, controller, &params),
-        ModelKind::S2 => run_with(scenario, &S2::new(params.clone())?, controller, &params),
+        ModelKind::S3 => run_on(scenario, (plant, &S3::new(p.clone())?), &p, controller),
+        ModelKind::S => run_on(scenario, (plant, &S::new(p.clone())?), &p, controller),
+        ModelKind::S2 => run_on(scenario, (plant, &S2::new(p.clone())?), &p, controller),
         _ => Err(MpcError::InvalidSetting {
             field: "plant",
             value: f64::NAN,
@@ -170,11 +164,35 @@ pub fn run(
     }
 }
 
-fn run_with<P: Bike>(
+/// The loop's rules on one command with the rider's demand `demand` now and the
+/// previous step's `tau_prev`; `limits` = (|tau_add| bound, its change per
+/// period). Returns the command as applied and counts the clamps.
+fn enforce(
+    cmd: &Command,
+    demand: f64,
+    tau_prev: f64,
+    limits: (f64, f64),
+    clamps: &mut Clamps,
+) -> (Option<f64>, f64) {
+    let changed = |a: f64, b: f64| (a - b).abs() > 1e-12 * (1.0 + b.abs());
+    let trw = cmd.trw.map(|c| {
+        let ok = c.max(demand).min(demand.max(0.0));
+        clamps.brake += usize::from(changed(ok, c));
+        ok
+    });
+    let (max, step) = limits;
+    let tau = cmd.tau_add.clamp(-max, max);
+    clamps.tau_add += usize::from(changed(tau, cmd.tau_add));
+    let rated = tau.clamp(tau_prev - step, tau_prev + step);
+    clamps.tau_add_rate += usize::from(changed(rated, tau));
+    (trw, rated)
+}
+
+fn run_on<P: Bike, C: Controller + ?Sized>(
     scenario: &Scenario,
-    plant: &P,
-    controller: &ControllerKind,
-    params: &motodyn_model::Params,
+    (kind, plant): (ModelKind, &P),
+    params: &Params,
+    controller: &mut C,
 ) -> Result<ClosedLoopRun> {
     let trim = steady_turn(
         plant,
@@ -182,66 +200,46 @@ fn run_with<P: Bike>(
         scenario.turn.roll,
         &TrimOptions::default(),
     )?;
-    let turn = trim.reference();
-    let setup = Setup {
-        scenario,
-        plant,
-        rider: scenario.rider(turn),
-        lock: scenario.steering_lock(),
-        brake: scenario.brake_profile(),
-        controller,
-        trim,
-    };
-    match controller {
-        ControllerKind::Mpc(settings) => match settings.mpc.prediction_model {
-            ModelKind::S2 => loop_with(setup, Some(&S2::new(params.clone())?)),
-            ModelKind::S => loop_with(setup, Some(&S::new(params.clone())?)),
-            _ => loop_with(setup, Some(&S3::new(params.clone())?)),
-        },
-        _ => loop_with::<P, S3>(setup, None),
+    let name = controller.name().to_string();
+    let period = controller.period().unwrap_or(DEFAULT_PERIOD);
+    if !(period.is_finite() && period > 0.0 && period <= scenario.run.t_end) {
+        return Err(MpcError::ControllerReset {
+            controller: name,
+            source: format!("control period must be positive and within run.t_end, got {period}")
+                .into(),
+        });
     }
-}
-
-/// Everything a closed-loop run needs besides the prediction model.
-struct Setup<'a, P> {
-    scenario: &'a Scenario,
-    plant: &'a P,
-    trim: TurnTrim,
-    rider: RiderLaw,
-    lock: SteeringLock,
-    brake: BrakeProfile,
-    controller: &'a ControllerKind,
-}
-
-fn loop_with<P: Bike, B: Bike>(
-    setup: Setup<'_, P>,
-    predictor: Option<&B>,
-) -> Result<ClosedLoopRun> {
-    let Setup {
+    let ctx = LoopContext {
+        plant: kind,
+        params,
+        trim: &trim,
         scenario,
-        plant,
-        trim,
-        rider,
-        lock,
-        brake,
-        controller,
-    } = setup;
-    let period = match controller {
-        ControllerKind::Mpc(s) => s.period(),
-        _ => 0.01,
+        period,
     };
-    let mut mpc = match (controller, predictor) {
-        (ControllerKind::Mpc(s), Some(b)) => Some(Mpc::new(
-            s.clone(),
-            Prediction::new(b, scenario, trim.reference()),
-        )),
-        _ => None,
-    };
-    let mut stats = mpc.as_ref().map(|_| QpStats::default());
-    let base = scenario.settings();
-    let (rtol, atol, h_max) = match base.integrator {
+    controller
+        .reset(&ctx)
+        .map_err(|source| MpcError::ControllerReset {
+            controller: name.clone(),
+            source,
+        })?;
+    let rider = ctx.rider();
+    let brake = ctx.brake();
+    let act = ctx.actuators();
+    let limits = (act.tau_add_max, act.tau_add_rate_max * period);
+    let (rtol, atol, h_max) = match scenario.settings().integrator {
         Integrator::Dopri5 { rtol, atol, h_max } => (rtol, atol, h_max),
         Integrator::Rk4 { h } => (1e-9, 1e-9, h),
+    };
+    let settings = Settings {
+        integrator: Integrator::Dopri5 {
+            rtol,
+            atol,
+            h_max: h_max.min(period),
+        },
+        t_end: period,
+        output_dt: period,
+        fall_angle: Some(scenario.run.fall_angle),
+        ..Settings::default()
     };
     let mut x = trim.x;
     let mut pose = [0.0; 3];
@@ -250,9 +248,12 @@ fn loop_with<P: Bike, B: Bike>(
     let mut samples = Vec::new();
     let mut fall_time = None;
     let n_steps = (scenario.run.t_end / period).round() as usize;
+    let mut step_times = Vec::with_capacity(n_steps);
+    let mut solver: Option<SolverStats> = None;
+    let mut clamps = Clamps::default();
     let mut law = PlantLaw {
         rider,
-        lock,
+        lock: ctx.lock(),
         brake: brake.clone(),
         t0: 0.0,
         z0: 0.0,
@@ -275,40 +276,45 @@ fn loop_with<P: Bike, B: Bike>(
     };
     for _ in 0..n_steps {
         let demand = brake.demand(t);
-        let (trw_cmd, tau_add) = match controller {
-            ControllerKind::Rider => (None, 0.0),
-            ControllerKind::FixedCap(cap) => (Some(demand.max(-cap.abs())), 0.0),
-            ControllerKind::Mpc(_) => {
-                let Some(m) = mpc.as_mut() else {
-                    return Err(no_predictor());
-                };
-                let d: Decision = m.step(&x, z, demand)?;
-                if let Some(s) = stats.as_mut() {
-                    s.solve_times.push(d.solve_time);
-                    s.step_times.push(d.step_time);
-                    s.iterations.push(d.iterations);
-                    *s.statuses.entry(status_name(d.status)).or_insert(0) += 1;
-                    s.fallbacks += usize::from(d.fallback);
-                }
-                (Some(d.trw_cmd), d.tau_add)
-            }
+        let obs = Observation {
+            t,
+            x,
+            rider_integrator: z,
+            brake_demand: demand,
+            tau_rider: rider.torque(&x, z),
         };
+        let start = Instant::now();
+        let cmd = controller
+            .step(&obs)
+            .map_err(|source| MpcError::ControllerStep {
+                controller: name.clone(),
+                t,
+                source,
+            })?;
+        step_times.push(start.elapsed().as_secs_f64());
+        for (what, value) in [("trw", cmd.trw.unwrap_or(0.0)), ("tau_add", cmd.tau_add)] {
+            if !value.is_finite() {
+                return Err(MpcError::BadCommand {
+                    controller: name,
+                    t,
+                    what,
+                    value,
+                });
+            }
+        }
+        if let Some(r) = cmd.solver {
+            let s = solver.get_or_insert_with(SolverStats::default);
+            s.solve_times.push(r.solve_time);
+            s.iterations.push(r.iterations);
+            *s.statuses.entry(r.status.to_string()).or_insert(0) += 1;
+            s.fallbacks += usize::from(r.fallback);
+        }
+        let (trw_cmd, tau_add) = enforce(&cmd, demand, law.tau_add, limits, &mut clamps);
         law.t0 = t;
         law.z0 = z;
         law.trw_cmd = trw_cmd;
         law.tau_add = tau_add;
         samples.push(record(t, &x, pose, z, &law));
-        let settings = Settings {
-            integrator: Integrator::Dopri5 {
-                rtol,
-                atol,
-                h_max: h_max.min(period),
-            },
-            t_end: period,
-            output_dt: period,
-            fall_angle: Some(scenario.run.fall_angle),
-            ..Settings::default()
-        };
         let tr = simulate(plant, &x, pose, &law, &settings)?;
         let (Some(xe), Some(pe), Some(ze)) = (tr.x.last(), tr.pose.last(), tr.internal.last())
         else {
@@ -327,25 +333,17 @@ fn loop_with<P: Bike, B: Bike>(
     if fall_time.is_none() {
         samples.push(record(t, &x, pose, z, &law));
     }
-    if let (Some(s), Some(m)) = (stats.as_mut(), mpc.as_ref()) {
-        s.size = m.qp_size();
-    }
     Ok(ClosedLoopRun {
         plant: plant.name(),
-        controller: controller.name(),
+        controller: name,
         trim,
+        period,
         samples,
         fall_time,
-        qp: stats,
+        step_times,
+        solver,
+        clamps,
     })
-}
-
-fn no_predictor() -> MpcError {
-    MpcError::InvalidSetting {
-        field: "controller",
-        value: f64::NAN,
-        rule: "an MPC run needs its prediction model",
-    }
 }
 
 impl ClosedLoopRun {

@@ -1,432 +1,187 @@
-//! The lowside controller: at each control step, linearize the prediction model
-//! (with the rider inside) about the current state and the last input, discretize it
-//! exactly with its affine term, update the QP and solve it.
+//! The controller interface of the closed loop: what a controller is told once
+//! ([`LoopContext`]), what it sees every control step ([`Observation`]) and what it
+//! returns ([`Command`]).
 //!
-//! Prediction state `xa = [x (13 states of S3 / S2), z]` with `z` the rider's
-//! integral of `phi - phi_t`; decision inputs `v = [Trw_cmd, tau_add]`. The
-//! prediction model is what the controller knows of the rider and the bike:
+//! The built-in controllers ([`crate::baselines::Rider`],
+//! [`crate::baselines::FixedCap`], [`crate::mpc::MpcController`],
+//! [`crate::lqr::LqrController`]) are ordinary implementations; a user's
+//! controller is written the same way, outside this crate, and run by
+//! [`crate::closed_loop::run`]:
 //!
-//! `tau = rider(x, z) + lock(delta, deltad) + tau_add`,
-//! `Trw = Trw_cmd tanh(thrd / rate)` (the wheel-lock guard), `dz/dt = phi - phi_t`,
+//! ```
+//! use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 //!
-//! with the rider's brake demand held at its current value over the horizon: the
-//! brake command is bounded to `[demand, 0]` (the controller only takes brake away)
-//! and its cost pulls it toward the demand. The rear slip and the front equivalent
-//! slip angle enter through their gradients (AD through the tyre kinematics).
+//! /// Never more than 100 N m of rear brake.
+//! struct Cap100;
 //!
-//! Fallback when a QP does not return a usable solution: the previous plan shifted
-//! by one control step if there is one, else the rider's inputs; counted.
+//! impl Controller for Cap100 {
+//!     fn name(&self) -> &str {
+//!         "cap100"
+//!     }
+//!     fn reset(&mut self, _ctx: &LoopContext<'_>) -> Result<(), ControllerError> {
+//!         Ok(())
+//!     }
+//!     fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError> {
+//!         Ok(Command::brake(obs.brake_demand.max(-100.0)))
+//!     }
+//! }
+//! ```
+//!
+//! The loop, not the controller, enforces the rules that hold for every
+//! controller (SCENARIOS.md, "The controller problem"; limits from the
+//! scenario's `[actuators]`): the applied brake never exceeds the rider's demand
+//! (nor drives), `|tau_add| <= tau_add_max`, and `tau_add` changes by at most
+//! `tau_add_rate_max` times the control period from one step to the next. A
+//! command that breaks a rule is clamped, and the clamps are counted in the run.
 
-use crate::error::Result;
-use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
-use crate::settings::MpcSettings;
-use clarabel::solver::SolverStatus;
-use motodyn_model::scenario::{RiderLaw, SteeringLock, TurnReference};
-use motodyn_model::state::*;
-use motodyn_model::{Bike, Scalar};
-use nalgebra::{Const, DMatrix, DVector, SMatrix, SVector, U1};
-use num_dual::DualSVec64;
-use std::time::Instant;
+use motodyn_linearize::trim::TurnTrim;
+use motodyn_model::laws::{BrakeProfile, RiderLaw, SteeringLock, TurnReference};
+use motodyn_model::scenario::{Actuators, Scenario};
+use motodyn_model::state::NX;
+use motodyn_model::{ModelKind, Params};
+use nalgebra::SVector;
 
-/// Prediction states: the 13 of the model and the rider's integrator.
-pub const NXA: usize = NX + 1;
-/// Index of the rider's integrator in the prediction state.
-pub const Z: usize = NX;
-/// Decision inputs.
-pub const NV: usize = 2;
-/// Input: rear torque command (N m), before the wheel-lock guard.
-pub const V_TRW: usize = 0;
-/// Input: added steering torque (N m).
-pub const V_TAU: usize = 1;
+/// The error a controller returns: any error type (it is reported with the
+/// controller's name and the time).
+pub type ControllerError = Box<dyn std::error::Error + Send + Sync>;
 
-/// Typical sizes of the prediction states (QP scaling).
-pub const XA_SCALE: [f64; NXA] = [
-    0.1, 0.1, 10.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.1,
-];
-/// Typical sizes of the inputs.
-pub const V_SCALE: [f64; NV] = [100.0, 10.0];
+/// The control period the loop uses unless the controller asks for another (s).
+pub const DEFAULT_PERIOD: f64 = 0.01;
 
-/// The prediction model with the rider.
-#[derive(Debug, Clone)]
-pub struct Prediction<'a, B> {
-    /// The bike model (S3 or S2).
-    pub bike: &'a B,
-    /// The rider's steering law.
-    pub rider: RiderLaw,
+/// What the loop tells a controller before the run.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopContext<'a> {
+    /// The plant model (S3, S or S2).
+    pub plant: ModelKind,
+    /// The plant's parameters.
+    pub params: &'a Params,
+    /// The plant's trim: the turn the run starts from and the rider regulates about.
+    pub trim: &'a TurnTrim,
+    /// The scenario: rider gains, brake profile, steering lock, actuator limits.
+    pub scenario: &'a Scenario,
+    /// The control period (s): `step` is called every `period`, and its command is
+    /// held until the next call.
+    pub period: f64,
+}
+
+impl LoopContext<'_> {
+    /// The turn the rider regulates about.
+    pub fn turn(&self) -> TurnReference {
+        self.trim.reference()
+    }
+    /// The rider's steering law (about the plant's turn).
+    pub fn rider(&self) -> RiderLaw {
+        self.scenario.rider(self.turn())
+    }
+    /// The rider's brake demand with its wheel-lock guard.
+    pub fn brake(&self) -> BrakeProfile {
+        self.scenario.brake_profile()
+    }
     /// The steering lock.
-    pub lock: SteeringLock,
-    /// The wheel-lock guard rate (rad/s).
-    pub guard_rate: f64,
-}
-
-impl<'a, B: Bike> Prediction<'a, B> {
-    /// The prediction model of `bike` with the rider, lock and guard of `scenario`,
-    /// the rider regulating about `turn`.
-    pub fn new(
-        bike: &'a B,
-        scenario: &motodyn_model::scenario::Scenario,
-        turn: TurnReference,
-    ) -> Self {
-        Self {
-            bike,
-            rider: scenario.rider(turn),
-            lock: scenario.steering_lock(),
-            guard_rate: scenario.brake.lock_guard_rate,
-        }
+    pub fn lock(&self) -> SteeringLock {
+        self.scenario.steering_lock()
     }
-
-    /// `d xa / dt` on any scalar.
-    pub fn rhs<T: Scalar>(&self, xa: &SVector<T, NXA>, v: &SVector<T, NV>) -> SVector<T, NXA> {
-        let x = SVector::<T, NX>::from_fn(|i, _| xa[i]);
-        let (g, r) = (&self.rider.gains, &self.rider.turn);
-        let tau_rider = (x[PHI] - r.phi) * g.k_phi
-            + (x[DELTA] - r.delta) * g.k_delta
-            + (x[PSID] - r.psid) * g.k_psid
-            + x[PHID] * g.k_phid
-            + x[DELTAD] * g.k_deltad
-            + xa[Z] * g.k_int
-            + r.tau;
-        let over = x[DELTA].re().abs() - self.lock.angle;
-        let tau_lock = if over > 0.0 {
-            let s = x[DELTA].re().signum();
-            -(x[DELTA] * s - self.lock.angle) * (s * self.lock.stiffness)
-                - x[DELTAD] * self.lock.damping
-        } else {
-            T::zero()
-        };
-        let guard = (x[THRD] * (1.0 / self.guard_rate)).tanh();
-        let u = SVector::<T, NU>::new(tau_rider + tau_lock + v[V_TAU], v[V_TRW] * guard);
-        let dx = self.bike.rhs(&x, &u);
-        SVector::<T, NXA>::from_fn(|i, _| if i < NX { dx[i] } else { x[PHI] - r.phi })
-    }
-
-    /// `f(xa0, v0)`, `A`, `B` by automatic differentiation (one forward pass with
-    /// the 14 states and 2 inputs as directions; fixed-size, on the stack).
-    pub fn linearize(
-        &self,
-        xa: &SVector<f64, NXA>,
-        v: &SVector<f64, NV>,
-    ) -> (
-        SVector<f64, NXA>,
-        SMatrix<f64, NXA, NXA>,
-        SMatrix<f64, NXA, NV>,
-    ) {
-        let xd = SVector::<DualSVec64<ND>, NXA>::from_fn(|i, _| {
-            DualSVec64::from_re(xa[i]).derivative(i)
-        });
-        let vd = SVector::<DualSVec64<ND>, NV>::from_fn(|i, _| {
-            DualSVec64::from_re(v[i]).derivative(NXA + i)
-        });
-        let fx = self.rhs(&xd, &vd);
-        let eps =
-            SMatrix::<f64, NXA, ND>::from_fn(|i, j| fx[i].eps.unwrap_generic(Const::<ND>, U1)[j]);
-        let a = eps.fixed_view::<NXA, NXA>(0, 0).into_owned();
-        let b = eps.fixed_view::<NXA, NV>(0, NXA).into_owned();
-        (fx.map(|d| d.re), a, b)
-    }
-
-    /// Value and gradient (over the prediction states) of the rear slip lambda_r and
-    /// of the front equivalent slip angle alpha_eq,f.
-    pub fn slip_gradients(&self, x: &SVector<f64, NX>) -> ([f64; 2], [[f64; NXA]; 2]) {
-        let xd =
-            SVector::<DualSVec64<NX>, NX>::from_fn(|i, _| DualSVec64::from_re(x[i]).derivative(i));
-        let ty = self.bike.bike().tyres(&xd);
-        let grad = |d: &DualSVec64<NX>| {
-            let e = d.eps.unwrap_generic(Const::<NX>, U1);
-            std::array::from_fn(|i| if i < NX { e[i] } else { 0.0 })
-        };
-        (
-            [ty.rear.lambda.re, ty.front.alpha_eq.re],
-            [grad(&ty.rear.lambda), grad(&ty.front.alpha_eq)],
-        )
+    /// The actuator limits the loop enforces.
+    pub fn actuators(&self) -> Actuators {
+        self.scenario.actuators
     }
 }
 
-/// Directions of the linearization: states and inputs.
-const ND: usize = NXA + NV;
-/// Size of the augmented matrix of the exact discretization, `[[A, B, c], 0]`.
-const NAUG: usize = NXA + NV + 1;
-
-/// Exact zero-order-hold discretization on fixed-size matrices (no heap):
-/// `exp([[A, B, c], [0, 0, 0]] h)`, as `motodyn_linearize::jacobian::discretize`.
-fn discretize_fixed(
-    a: &SMatrix<f64, NXA, NXA>,
-    b: &SMatrix<f64, NXA, NV>,
-    c: &SVector<f64, NXA>,
-    h: f64,
-) -> SMatrix<f64, NAUG, NAUG> {
-    let mut m = SMatrix::<f64, NAUG, NAUG>::zeros();
-    m.fixed_view_mut::<NXA, NXA>(0, 0).copy_from(&(a * h));
-    m.fixed_view_mut::<NXA, NV>(0, NXA).copy_from(&(b * h));
-    m.fixed_view_mut::<NXA, 1>(0, ND).copy_from(&(c * h));
-    m.exp()
-}
-
-fn mask(states: &[usize]) -> Vec<bool> {
-    (0..NXA).map(|i| states.contains(&i)).collect()
-}
-
-/// What one control step decided, with its figures.
+/// What a controller sees at a control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Decision {
-    /// Rear torque command (N m), before the guard.
-    pub trw_cmd: f64,
+pub struct Observation {
+    /// Time (s).
+    pub t: f64,
+    /// The plant's 13 states (`motodyn_model::state`).
+    pub x: SVector<f64, NX>,
+    /// The rider's integral of `phi - phi_t` (rad s).
+    pub rider_integrator: f64,
+    /// The rider's rear brake demand now (N m, <= 0 while braking), before the
+    /// wheel-lock guard.
+    pub brake_demand: f64,
+    /// The rider's steering torque now (N m), without the lock and the controller.
+    pub tau_rider: f64,
+}
+
+/// What a controller decides, held over the next control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Rear torque command (N m, <= 0): the applied brake is `max(trw, demand(t))`
+    /// (never more brake than the rider's), then the wheel-lock guard. `None`: the
+    /// rider's demand passes unchanged, also while it ramps inside the period.
+    pub trw: Option<f64>,
     /// Added steering torque (N m).
     pub tau_add: f64,
-    /// QP status.
-    pub status: SolverStatus,
-    /// Interior-point iterations.
-    pub iterations: u32,
-    /// Time of the QP update and solve (s).
+    /// The solver's figures of this step, for controllers that have a solver.
+    pub solver: Option<SolverReport>,
+}
+
+impl Command {
+    /// Nothing between the rider and the bike.
+    pub const PASS: Command = Command {
+        trw: None,
+        tau_add: 0.0,
+        solver: None,
+    };
+
+    /// A brake command without steering.
+    pub fn brake(trw: f64) -> Self {
+        Self {
+            trw: Some(trw),
+            ..Self::PASS
+        }
+    }
+}
+
+/// One step of a controller's solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverReport {
+    /// Solve time (s).
     pub solve_time: f64,
-    /// Time of the whole step: linearization, discretization, QP (s).
-    pub step_time: f64,
-    /// The fallback was used.
+    /// Iterations.
+    pub iterations: u32,
+    /// Status ("Solved", ...).
+    pub status: &'static str,
+    /// The controller used its fallback instead of the solution.
     pub fallback: bool,
 }
 
-/// The controller.
-pub struct Mpc<'a, B> {
-    /// Settings.
-    pub settings: MpcSettings,
-    /// The prediction model.
-    pub prediction: Prediction<'a, B>,
-    qp: Option<MpcQp>,
-    data: QpData,
-    last: [f64; NV],
-    /// The last solved plan (inputs per prediction step) and whether it is valid.
-    plan: Vec<[f64; NV]>,
-    plan_valid: bool,
-    plan_age: usize,
-}
+/// A controller in the closed loop.
+pub trait Controller {
+    /// Short name for reports and file names ("mpc", "lqr", "slip_limiter").
+    fn name(&self) -> &str;
 
-impl<B> std::fmt::Debug for Mpc<'_, B> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Mpc")
-            .field("settings", &self.settings)
-            .field("qp", &self.qp)
-            .finish()
-    }
-}
-
-impl<'a, B: Bike> Mpc<'a, B> {
-    /// A controller with these settings and prediction model.
-    pub fn new(settings: MpcSettings, prediction: Prediction<'a, B>) -> Self {
-        let horizon = settings.mpc.horizon;
-        Self {
-            settings,
-            prediction,
-            qp: None,
-            data: Self::empty_data(),
-            last: [0.0; NV],
-            plan: vec![[0.0; NV]; horizon],
-            plan_valid: false,
-            plan_age: 0,
-        }
+    /// The control period this controller is designed for (s); `None` for the
+    /// loop's [`DEFAULT_PERIOD`].
+    fn period(&self) -> Option<f64> {
+        None
     }
 
-    /// The QP, once built (after the first step).
-    pub fn qp(&self) -> Option<&MpcQp> {
-        self.qp.as_ref()
-    }
-
-    /// The QP's size (variables, constraints), once built.
-    pub fn qp_size(&self) -> Option<(usize, usize)> {
-        self.qp.as_ref().map(MpcQp::size)
-    }
-
-    /// The QP data of one step, written into `d` (its vectors keep their sizes, so
-    /// nothing is allocated after the first step).
-    fn update_data(
-        settings: &MpcSettings,
-        prediction: &Prediction<'_, B>,
-        last: &[f64; NV],
-        d: &mut QpData,
-        xa: &SVector<f64, NXA>,
-        demand: f64,
-    ) {
-        let s = settings;
-        let h = s.mpc.prediction_step;
-        let v0 = SVector::<f64, NV>::from(*last);
-        let (f0, a, b) = prediction.linearize(xa, &v0);
-        let c = f0 - a * xa - b * v0;
-        let e = discretize_fixed(&a, &b, &c, h);
-        d.ad.copy_from(&e.fixed_view::<NXA, NXA>(0, 0));
-        d.bd.copy_from(&e.fixed_view::<NXA, NV>(0, NXA));
-        d.cd.copy_from(&e.fixed_view::<NXA, 1>(0, ND));
-        d.x0.copy_from(xa);
-        let x = xa.fixed_rows::<NX>(0).into_owned();
-        let ([lam0, alpha0], [g_lam, g_alpha]) = prediction.slip_gradients(&x);
-        let gx = |g: &[f64; NXA]| g.iter().zip(xa.iter()).map(|(a, b)| a * b).sum::<f64>();
-        let turn = &prediction.rider.turn;
-        let t = &s.tolerances;
-        let bd = &s.bounds;
-        d.q.fill(0.0);
-        d.x_ref.fill(0.0);
-        d.q[PHI] = 1.0 / (t.roll * t.roll);
-        d.x_ref[PHI] = turn.phi;
-        d.q[PSID] = 1.0 / (t.yaw_rate * t.yaw_rate);
-        d.x_ref[PSID] = turn.psid;
-        let lam_off = lam0 - gx(&g_lam);
-        let alpha_off = alpha0 - gx(&g_alpha);
-        let demand = demand.min(0.0);
-        d.outputs[0].g.copy_from_slice(&g_lam);
-        d.outputs[0].target = bd.lambda_rear_target - lam_off;
-        d.outputs[0].weight = 1.0 / (t.rear_slip * t.rear_slip);
-        d.r[V_TRW] = 1.0 / (t.brake * t.brake);
-        d.r[V_TAU] = 1.0 / (t.tau_add * t.tau_add);
-        d.u_ref[V_TRW] = demand;
-        d.u_ref[V_TAU] = 0.0;
-        d.rd[V_TRW] = 1.0 / (t.brake_rate * t.brake_rate);
-        d.rd[V_TAU] = 1.0 / (t.tau_add_rate * t.tau_add_rate);
-        d.u_prev.copy_from_slice(last);
-        // A small band keeps the interior non-empty when the rider does not brake;
-        // the command is clamped to [demand, 0] after the solve.
-        d.u_lo[V_TRW] = demand - 1.0;
-        d.u_hi[V_TRW] = 1.0;
-        d.u_lo[V_TAU] = -bd.tau_add_max;
-        d.u_hi[V_TAU] = bd.tau_add_max;
-        d.rate[0] = bd.tau_add_rate_max * h;
-        let soft = &mut d.soft;
-        soft[0].g.copy_from_slice(&g_alpha);
-        soft[0].lo = -bd.alpha_eq_front_max - alpha_off;
-        soft[0].hi = bd.alpha_eq_front_max - alpha_off;
-        soft[0].scale = 0.1;
-        soft[1].g.copy_from_slice(&g_lam);
-        soft[1].lo = bd.lambda_rear_min - lam_off;
-        soft[1].hi = 10.0 - lam_off;
-        soft[1].scale = 0.05;
-        soft[2].g.fill(0.0);
-        soft[2].g[PHI] = 1.0;
-        soft[2].lo = turn.phi - bd.roll_band;
-        soft[2].hi = turn.phi + bd.roll_band;
-        soft[2].scale = 0.1;
-        d.rho1 = bd.slack_linear;
-        d.rho2 = bd.slack_quadratic;
-    }
-
-    /// QP data of the right sizes, to be filled by `update_data`.
-    fn empty_data() -> QpData {
-        let row = || SoftRow {
-            g: vec![0.0; NXA],
-            lo: 0.0,
-            hi: 0.0,
-            scale: 1.0,
-        };
-        QpData {
-            ad: DMatrix::zeros(NXA, NXA),
-            bd: DMatrix::zeros(NXA, NV),
-            cd: DVector::zeros(NXA),
-            x0: DVector::zeros(NXA),
-            q: vec![0.0; NXA],
-            x_ref: vec![0.0; NXA],
-            outputs: vec![OutputCost {
-                g: vec![0.0; NXA],
-                target: 0.0,
-                weight: 0.0,
-            }],
-            r: vec![0.0; NV],
-            u_ref: vec![0.0; NV],
-            rd: vec![0.0; NV],
-            u_prev: vec![0.0; NV],
-            u_lo: vec![0.0; NV],
-            u_hi: vec![0.0; NV],
-            rate: vec![0.0],
-            soft: vec![row(), row(), row()],
-            rho1: 0.0,
-            rho2: 0.0,
-        }
-    }
-
-    /// The QP's shape for these settings.
-    pub fn shape(&self) -> QpShape {
-        QpShape {
-            nx: NXA,
-            nu: NV,
-            n: self.settings.mpc.horizon,
-            n_soft: 3,
-            n_out: 1,
-            rate_limited: vec![false, true],
-            // What the rows can depend on: alpha_eq,f on the lateral kinematics and
-            // x1 (not on spins, forces or the rider's integrator); lambda_r on x1
-            // and thrd; the roll band on phi.
-            soft_masks: vec![
-                mask(&[PHI, DELTA, X1, Y1, PSID, PHID, DELTAD]),
-                mask(&[X1, THRD]),
-                mask(&[PHI]),
-            ],
-            // The rear slip has only a lower bound.
-            soft_sides: vec![(true, true), (true, false), (true, true)],
-            output_masks: vec![mask(&[X1, THRD])],
-            weighted: mask(&[PHI, PSID]),
-            x_scale: XA_SCALE.to_vec(),
-            u_scale: V_SCALE.to_vec(),
-            tol: 1e-6,
-        }
-    }
-
-    /// One control step at state `x`, rider integrator `z`, brake demand `demand`.
+    /// Prepare for a run (design, allocate, clear state). Called once before the
+    /// first step of every run.
     ///
     /// # Errors
-    /// Clarabel refusing the first setup or an update (a bug, not a hard QP: a QP
-    /// that does not solve falls back and is counted).
-    pub fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
-        let start = Instant::now();
-        let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { x[i] } else { z });
-        Self::update_data(
-            &self.settings,
-            &self.prediction,
-            &self.last,
-            &mut self.data,
-            &xa,
-            demand,
-        );
-        let t_qp = Instant::now();
-        if self.qp.is_none() {
-            self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
-        }
-        let Some(qp) = self.qp.as_mut() else {
-            return Err(crate::error::MpcError::Solver(
-                "the QP was not built".into(),
-            ));
-        };
-        let sol = qp.solve(&self.data)?;
-        let solve_time = t_qp.elapsed().as_secs_f64();
-        let (status, iterations) = (sol.status, sol.iterations);
-        let demand = demand.min(0.0);
-        let usable = sol.ok() && sol.u.iter().flatten().all(|v| v.is_finite());
-        if usable {
-            for (p, u) in self.plan.iter_mut().zip(&sol.u) {
-                *p = [u[V_TRW], u[V_TAU]];
-            }
-            self.plan_valid = true;
-            self.plan_age = 0;
-        }
-        let (mut trw, mut tau, fallback) = if usable {
-            (self.plan[0][V_TRW], self.plan[0][V_TAU], false)
-        } else {
-            // Previous plan shifted by the control steps elapsed since it was made.
-            let per = (self.settings.mpc.prediction_step * self.settings.mpc.rate_hz).max(1.0);
-            self.plan_age += 1;
-            let k = (self.plan_age as f64 / per).round() as usize;
-            match self.plan.get(k).filter(|_| self.plan_valid) {
-                Some(u) => (u[V_TRW], u[V_TAU], true),
-                None => (demand, 0.0, true),
-            }
-        };
-        // Never more brake than the rider, never drive; the torque within its limits.
-        trw = trw.clamp(demand, 0.0);
-        let m = self.settings.bounds.tau_add_max;
-        tau = tau.clamp(-m, m);
-        self.last = [trw, tau];
-        Ok(Decision {
-            trw_cmd: trw,
-            tau_add: tau,
-            status,
-            iterations,
-            solve_time,
-            step_time: start.elapsed().as_secs_f64(),
-            fallback,
-        })
+    /// The controller cannot work with this plant or scenario.
+    fn reset(&mut self, ctx: &LoopContext<'_>) -> Result<(), ControllerError>;
+
+    /// Decide at one control step.
+    ///
+    /// # Errors
+    /// The controller failed (the run stops with the error, its name and the time).
+    fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError>;
+}
+
+impl<C: Controller + ?Sized> Controller for Box<C> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn period(&self) -> Option<f64> {
+        (**self).period()
+    }
+    fn reset(&mut self, ctx: &LoopContext<'_>) -> Result<(), ControllerError> {
+        (**self).reset(ctx)
+    }
+    fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError> {
+        (**self).step(obs)
     }
 }

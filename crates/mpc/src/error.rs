@@ -45,6 +45,42 @@ pub enum MpcError {
         /// Parser message.
         message: String,
     },
+    /// The Riccati equation has no usable solution.
+    #[error("Riccati equation: {reason}")]
+    Riccati {
+        /// Why.
+        reason: String,
+    },
+    /// A controller could not prepare for the run.
+    #[error("controller `{controller}` failed to reset: {source}")]
+    ControllerReset {
+        /// The controller's name.
+        controller: String,
+        /// What it said.
+        source: crate::controller::ControllerError,
+    },
+    /// A controller failed at a step.
+    #[error("controller `{controller}` failed at t = {t} s: {source}")]
+    ControllerStep {
+        /// The controller's name.
+        controller: String,
+        /// Time (s).
+        t: f64,
+        /// What it said.
+        source: crate::controller::ControllerError,
+    },
+    /// A controller returned a command that is not a number.
+    #[error("controller `{controller}` returned {what} = {value} at t = {t} s")]
+    BadCommand {
+        /// The controller's name.
+        controller: String,
+        /// Time (s).
+        t: f64,
+        /// Which part of the command.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
     /// From the model crate.
     #[error(transparent)]
     Model(#[from] motodyn_model::ModelError),

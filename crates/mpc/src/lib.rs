@@ -1,22 +1,36 @@
 //! # motodyn-mpc
 //!
-//! A linear time-varying model-predictive controller for the lowside
-//! (`../shared/spec/SCENARIOS.md`, "The controller problem").
+//! The controllers of the lowside (`../shared/spec/SCENARIOS.md`, "The controller
+//! problem") and the closed loop they run in.
 //!
-//! - [`qp`]: the sparse QP (states and inputs as variables, dynamics as equalities,
-//!   soft constraints with slacks), built once for Clarabel and updated in place;
-//! - [`settings`]: the controller file (`scenarios/mpc.toml`);
-//! - [`controller`]: the prediction model with the rider inside, its linearization
-//!   and exact discretization, the QP data of a step, the fallback;
-//! - [`closed_loop`]: plant (S3 or S) and controller (rider, fixed cap, MPC).
+//! - [`controller`]: the [`Controller`] trait, what the loop tells a controller
+//!   ([`controller::LoopContext`]), what it sees each step
+//!   ([`controller::Observation`]) and returns ([`controller::Command`]);
+//! - [`closed_loop`]: the plant (S3, S or S2) with the rider, the steering lock
+//!   and the wheel-lock guard, any controller, the rules every controller obeys;
+//! - [`baselines`]: the rider alone and a constant brake cap;
+//! - [`prediction`]: the prediction model with the rider inside, its
+//!   linearization and exact discretization;
+//! - [`mpc`]: the linear time-varying MPC on a sparse Clarabel QP ([`qp`]), its
+//!   settings ([`settings`], `scenarios/mpc.toml`);
+//! - [`lqr`]: the infinite-horizon discrete LQR on the same prediction model and
+//!   weights, with the Riccati solver in [`riccati`];
+//! - [`builtin`]: the built-in controllers by name, for files and the command line.
 #![warn(missing_docs)]
 
+pub mod baselines;
+pub mod builtin;
 pub mod closed_loop;
 pub mod controller;
 pub mod error;
+pub mod lqr;
+pub mod mpc;
 #[cfg(feature = "osqp")]
 pub mod osqp_backend;
+pub mod prediction;
 pub mod qp;
+pub mod riccati;
 pub mod settings;
 
+pub use controller::Controller;
 pub use error::{MpcError, Result};

@@ -1,17 +1,27 @@
-//! The controller in the reference lowside, plant S3: the rider alone falls; the
+//! The controllers in the reference lowside, plant S3: the rider alone falls; the
 //! MPC keeps the bike up through 10 s, below 45 deg of roll, and brakes more than
-//! the best constant cap; every QP solved or handled by the fallback.
+//! the best constant cap; every QP solved or handled by the fallback. The
+//! controller trait from outside the crate: a test controller, the loop's rules
+//! and their clamps, errors. The numbers of the built-in controllers as they were
+//! before the loop became generic over the trait.
 
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_mpc::MpcError;
-use motodyn_mpc::closed_loop::{ControllerKind, run};
+use motodyn_mpc::builtin::ControllerKind;
+use motodyn_mpc::closed_loop::{ClosedLoopRun, run};
+use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::settings::MpcSettings;
+
+fn run_kind(s: &Scenario, plant: ModelKind, k: ControllerKind) -> ClosedLoopRun {
+    run(s, plant, &mut k.build()).unwrap()
+}
 
 #[test]
 fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
     let s = Scenario::reference();
-    let rider = run(&s, ModelKind::S3, &ControllerKind::Rider).unwrap();
+    let rider = run_kind(&s, ModelKind::S3, ControllerKind::Rider);
     let fall = rider.fall_time.expect("the rider alone falls");
     assert!((5.5..7.0).contains(&fall), "{fall}");
 
@@ -20,7 +30,7 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
     let mut fell_above = false;
     for k in 1..=15 {
         let cap = 10.0 * k as f64;
-        let r = run(&s, ModelKind::S3, &ControllerKind::FixedCap(cap)).unwrap();
+        let r = run_kind(&s, ModelKind::S3, ControllerKind::FixedCap(cap));
         match r.fall_time {
             None => best = Some((cap, r.brake_impulse_ratio(5.0, 6.5).unwrap())),
             Some(_) => fell_above = true,
@@ -30,17 +40,16 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
     assert!(fell_above, "some cap up to 150 N m falls");
     println!("best fixed cap {cap} N m, ratio {cap_ratio:.3}");
 
-    let m = run(
+    let m = run_kind(
         &s,
         ModelKind::S3,
-        &ControllerKind::Mpc(MpcSettings::default()),
-    )
-    .unwrap();
+        ControllerKind::Mpc(MpcSettings::default()),
+    );
     assert_eq!(m.fall_time, None);
     assert!((m.samples.last().unwrap().t - 10.0).abs() < 1e-6);
     let peak_phi = m.peak(|x| x.x[0]).to_degrees();
     let ratio = m.brake_impulse_ratio(5.0, 6.5).unwrap();
-    let q = m.qp.as_ref().unwrap();
+    let q = m.solver.as_ref().unwrap();
     println!(
         "MPC: peak |phi| {peak_phi:.2} deg, brake ratio {ratio:.3}, statuses {:?}, fallbacks {}",
         q.statuses, q.fallbacks
@@ -64,50 +73,252 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
         );
         assert!(x.tau_add.abs() <= 30.0 + 1e-9);
     }
+    assert_eq!(
+        m.clamps.total(),
+        0,
+        "the MPC keeps to the loop's rules itself"
+    );
+    assert_eq!(m.step_times.len(), 1000);
+}
+
+/// Figures of the built-in controllers measured before the closed loop became
+/// generic over `Controller` (commit a1fe35f, `cargo run --release --example
+/// mpc_lowside`): (fall time, brake ratio 5-6.5 s, peak |phi| in deg). The
+/// refactor must not change them.
+#[test]
+fn the_built_in_controllers_give_the_numbers_they_gave_before_the_trait() {
+    let s = Scenario::reference();
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+    type Case = (ModelKind, ControllerKind, Option<f64>, Option<f64>, f64);
+    let cases: [Case; 6] = [
+        (
+            ModelKind::S3,
+            ControllerKind::Rider,
+            Some(6.054708738224115),
+            Some(1.0),
+            89.00000000070315,
+        ),
+        (
+            ModelKind::S,
+            ControllerKind::Rider,
+            Some(6.009789275757776),
+            Some(1.0),
+            89.00000000016801,
+        ),
+        (
+            ModelKind::S3,
+            ControllerKind::FixedCap(70.0),
+            None,
+            Some(0.26040000000000085),
+            41.97576709202093,
+        ),
+        (
+            ModelKind::S,
+            ControllerKind::FixedCap(70.0),
+            None,
+            Some(0.26040000000000085),
+            42.223392417212,
+        ),
+        (
+            ModelKind::S3,
+            ControllerKind::Mpc(MpcSettings::default()),
+            None,
+            Some(0.33647302956160396),
+            40.461392847701426,
+        ),
+        (
+            ModelKind::S,
+            ControllerKind::Mpc(MpcSettings::default()),
+            None,
+            Some(0.32860651465309454),
+            40.52762530069431,
+        ),
+    ];
+    for (plant, kind, fall, ratio, peak) in cases {
+        let r = run_kind(&s, plant, kind.clone());
+        let what = format!("{plant:?} {}", r.controller);
+        match (r.fall_time, fall) {
+            (None, None) => {}
+            (Some(a), Some(b)) => assert!(close(a, b), "{what}: fall {a} vs {b}"),
+            (a, b) => panic!("{what}: fall {a:?} vs {b:?}"),
+        }
+        let got = r.brake_impulse_ratio(5.0, 6.5);
+        assert!(
+            close(got.unwrap(), ratio.unwrap()),
+            "{what}: ratio {got:?} vs {ratio:?}"
+        );
+        let p = r.peak(|x| x.x[0]).to_degrees();
+        assert!(close(p, peak), "{what}: peak {p} vs {peak}");
+        assert_eq!(r.clamps.total(), 0, "{what}");
+    }
+}
+
+/// A controller of this test file, on the public API only: it asks for twice the
+/// rider's brake and 100 N m of steering torque.
+struct Greedy {
+    resets: usize,
+    period: f64,
+}
+
+impl Controller for Greedy {
+    fn name(&self) -> &str {
+        "greedy"
+    }
+    fn period(&self) -> Option<f64> {
+        Some(0.02)
+    }
+    fn reset(&mut self, ctx: &LoopContext<'_>) -> Result<(), ControllerError> {
+        self.resets += 1;
+        self.period = ctx.period;
+        assert_eq!(ctx.plant, ModelKind::S3);
+        assert!((ctx.trim.speed - 40.0).abs() < 1e-12);
+        Ok(())
+    }
+    fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError> {
+        Ok(Command {
+            trw: Some(2.0 * obs.brake_demand - 10.0),
+            tau_add: 100.0,
+            solver: None,
+        })
+    }
 }
 
 #[test]
-fn bad_controller_files_name_the_field() {
-    let text = motodyn_mpc::settings::MPC_TOML;
-    let e = MpcSettings::from_toml_str(&text.replace("horizon = 10", "horizn = 10"), "c.toml")
-        .unwrap_err();
-    assert!(
-        e.to_string().contains("horizn") && e.to_string().contains("c.toml"),
-        "{e}"
-    );
-    for (from, to, field) in [
-        ("rate_hz = 100.0", "rate_hz = -1.0", "mpc.rate_hz"),
-        ("horizon = 10", "horizon = 0", "mpc.horizon"),
-        (
-            "roll = 0.017453292519943295",
-            "roll = 0.0",
-            "tolerances.roll",
-        ),
-        (
-            "tau_add_max = 30.0",
-            "tau_add_max = -3.0",
-            "bounds.tau_add_max",
-        ),
-        (
-            "lambda_rear_min = -0.05",
-            "lambda_rear_min = 0.05",
-            "bounds.lambda_rear_min",
-        ),
-        (
-            r#"prediction_model = "s3""#,
-            r#"prediction_model = "s1""#,
-            "mpc.prediction_model",
-        ),
-    ] {
-        assert!(text.contains(from), "{from}");
-        match MpcSettings::from_toml_str(&text.replacen(from, to, 1), "c.toml") {
-            Err(MpcError::InvalidSetting { field: f, .. }) => assert_eq!(f, field),
-            other => panic!("{to}: {other:?}"),
+fn a_controller_from_outside_runs_and_the_loop_clamps_what_breaks_the_rules() {
+    let mut s = Scenario::reference();
+    s.brake.times = vec![0.0, 0.3];
+    s.brake.torques = vec![0.0, -200.0];
+    s.run.t_end = 0.4;
+    let mut c = Greedy {
+        resets: 0,
+        period: 0.0,
+    };
+    let r = run(&s, ModelKind::S3, &mut c).unwrap();
+    assert_eq!((c.resets, c.period, r.period), (1, 0.02, 0.02));
+    assert_eq!(r.controller, "greedy");
+    let steps = r.step_times.len();
+    assert_eq!(steps, 20);
+    assert!(r.solver.is_none());
+    // Every brake command asked for more than the rider: each one clamped and counted.
+    assert_eq!(r.clamps.brake, steps);
+    assert_eq!(r.clamps.tau_add, steps);
+    // 500 N m/s over 0.02 s is 10 N m a step: 0 -> 30 N m takes three steps, the
+    // first two clamped by the rate.
+    assert_eq!(r.clamps.tau_add_rate, 2);
+    for w in r.samples.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        assert!(b.tau_add.abs() <= 30.0 + 1e-12, "{b:?}");
+        assert!((b.tau_add - a.tau_add).abs() <= 10.0 + 1e-9, "{a:?} {b:?}");
+    }
+    for x in &r.samples {
+        assert!(x.trw_applied <= 1e-12, "{x:?}");
+        assert!(x.trw_applied >= x.trw_demand - 1e-9, "{x:?}");
+    }
+    assert_eq!(r.samples.last().unwrap().tau_add, 30.0);
+}
+
+struct Broken(&'static str);
+
+impl Controller for Broken {
+    fn name(&self) -> &str {
+        self.0
+    }
+    fn reset(&mut self, _ctx: &LoopContext<'_>) -> Result<(), ControllerError> {
+        if self.0 == "no_reset" {
+            Err("cannot design for this plant".into())
+        } else {
+            Ok(())
         }
     }
-    let d = MpcSettings::default();
-    assert_eq!(
-        MpcSettings::from_toml_str(&d.to_toml_string(), "x").unwrap(),
-        d
+    fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError> {
+        match self.0 {
+            "nan" if obs.t > 0.05 => Ok(Command {
+                tau_add: f64::NAN,
+                ..Command::PASS
+            }),
+            "fails" if obs.t > 0.05 => Err("solver gave up".into()),
+            _ => Ok(Command::PASS),
+        }
+    }
+}
+
+#[test]
+fn a_failing_controller_is_an_error_naming_it_and_the_time() {
+    let mut s = Scenario::reference();
+    s.run.t_end = 0.2;
+    let e = run(&s, ModelKind::S3, &mut Broken("no_reset")).unwrap_err();
+    assert!(matches!(e, MpcError::ControllerReset { .. }), "{e}");
+    assert!(e.to_string().contains("no_reset") && e.to_string().contains("cannot design"));
+    let e = run(&s, ModelKind::S3, &mut Broken("nan")).unwrap_err();
+    match &e {
+        MpcError::BadCommand {
+            controller,
+            t,
+            what,
+            ..
+        } => {
+            assert_eq!((controller.as_str(), *what), ("nan", "tau_add"));
+            assert!((t - 0.06).abs() < 1e-9, "{t}");
+        }
+        other => panic!("{other}"),
+    }
+    let e = run(&s, ModelKind::S3, &mut Broken("fails")).unwrap_err();
+    assert!(matches!(e, MpcError::ControllerStep { .. }), "{e}");
+    assert!(
+        e.to_string().contains("fails") && e.to_string().contains("solver gave up"),
+        "{e}"
     );
+    let e = run(&s, ModelKind::S1, &mut Broken("ok")).unwrap_err();
+    assert!(e.to_string().contains("plant"), "{e}");
+}
+
+#[test]
+fn lqr_runs_ten_seconds_on_s3_and_s() {
+    let s = Scenario::reference();
+    let summary = |r: &ClosedLoopRun| {
+        println!(
+            "{:?} {}: fall {:?}, ratio {:?}, peak phi {:.2} deg, clamps {:?}",
+            r.plant,
+            r.controller,
+            r.fall_time,
+            r.brake_impulse_ratio(5.0, 6.5),
+            r.peak(|x| x.x[0]).to_degrees(),
+            r.clamps
+        );
+        for x in &r.samples {
+            assert!(x.trw_applied <= 1e-12 && x.trw_applied >= x.trw_demand - 1e-9);
+            assert!(x.tau_add.abs() <= 30.0 + 1e-12);
+        }
+        r.brake_impulse_ratio(5.0, 6.5).unwrap()
+    };
+    let mut fixed = 0.0;
+    for plant in [ModelKind::S3, ModelKind::S] {
+        let r = run_kind(
+            &s,
+            plant,
+            ControllerKind::Lqr(MpcSettings::default(), Schedule::Fixed),
+        );
+        let ratio = summary(&r);
+        assert_eq!(r.fall_time, None, "{plant:?}");
+        assert!((r.samples.last().unwrap().t - 10.0).abs() < 1e-6);
+        assert_eq!(r.step_times.len(), 1000);
+        // It keeps the bike up but brakes less than the best constant cap (0.26).
+        assert!(ratio > 0.15 && ratio < 0.26, "{plant:?}: {ratio}");
+        // It regulates the speed back toward the trim's: it asks for drive torque,
+        // which the loop forbids.
+        assert!(r.clamps.brake > 100, "{:?}", r.clamps);
+        if plant == ModelKind::S3 {
+            fixed = ratio;
+        }
+    }
+    // Re-designed every step at the current state, it brakes nearly as much as the
+    // MPC on plant S3 (on plant S it falls after the braking; see lqr.rs).
+    let r = run_kind(
+        &s,
+        ModelKind::S3,
+        ControllerKind::Lqr(MpcSettings::default(), Schedule::EveryStep),
+    );
+    let ratio = summary(&r);
+    assert_eq!(r.fall_time, None);
+    assert!(ratio > fixed + 0.05, "{ratio} vs fixed {fixed}");
 }

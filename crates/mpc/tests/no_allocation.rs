@@ -5,7 +5,8 @@
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S3};
-use motodyn_mpc::controller::{Mpc, Prediction};
+use motodyn_mpc::mpc::Mpc;
+use motodyn_mpc::prediction::Prediction;
 use motodyn_mpc::qp::{MpcQp, QpData, QpShape, SoftRow};
 use motodyn_mpc::settings::MpcSettings;
 use nalgebra::{DMatrix, DVector};
@@ -92,7 +93,7 @@ fn a_control_step_allocates_nothing_beyond_clarabels_solve() {
     let s = Scenario::reference();
     let bike = S3::new(Params::default()).unwrap();
     let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
-    let pred = Prediction::new(&bike, &s, t.reference());
+    let pred = Prediction::new(bike, &s, t.reference());
     let mut mpc = Mpc::new(MpcSettings::default(), pred);
     mpc.step(&t.x, 0.0, -300.0).unwrap(); // setup
     for demand in [-300.0, -310.0, 0.0] {

@@ -1,0 +1,408 @@
+//! The lowside MPC: at each control step, linearize the prediction model
+//! (with the rider inside) about the current state and the last input, discretize it
+//! exactly with its affine term, update the QP and solve it.
+//!
+//! The prediction model ([`crate::prediction`]) is what the controller knows of the
+//! rider and the bike, with the rider's brake demand held at its current value over the horizon: the
+//! brake command is bounded to `[demand, 0]` (the controller only takes brake away)
+//! and its cost pulls it toward the demand. The rear slip and the front equivalent
+//! slip angle enter through their gradients (AD through the tyre kinematics).
+//!
+//! Fallback when a QP does not return a usable solution: the previous plan shifted
+//! by one control step if there is one, else the rider's inputs; counted.
+//!
+//! [`Mpc`] is the controller on one prediction model; [`MpcController`] is the
+//! closed loop's [`Controller`] that builds it from the loop's context.
+
+use crate::controller::{
+    Command, Controller, ControllerError, LoopContext, Observation, SolverReport,
+};
+use crate::error::Result;
+use crate::prediction::{
+    ND, NV, NXA, Prediction, V_SCALE, V_TAU, V_TRW, XA_SCALE, discretize_fixed,
+};
+use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
+use crate::settings::MpcSettings;
+use clarabel::solver::SolverStatus;
+use motodyn_model::state::*;
+use motodyn_model::{Bike, ModelKind, S, S2, S3};
+use nalgebra::{DMatrix, DVector, SVector};
+use std::time::Instant;
+
+fn mask(states: &[usize]) -> Vec<bool> {
+    (0..NXA).map(|i| states.contains(&i)).collect()
+}
+
+/// What one control step decided, with its figures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// Rear torque command (N m), before the guard.
+    pub trw_cmd: f64,
+    /// Added steering torque (N m).
+    pub tau_add: f64,
+    /// QP status.
+    pub status: SolverStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Time of the QP update and solve (s).
+    pub solve_time: f64,
+    /// Time of the whole step: linearization, discretization, QP (s).
+    pub step_time: f64,
+    /// The fallback was used.
+    pub fallback: bool,
+}
+
+/// The controller.
+pub struct Mpc<B> {
+    /// Settings.
+    pub settings: MpcSettings,
+    /// The prediction model.
+    pub prediction: Prediction<B>,
+    qp: Option<MpcQp>,
+    data: QpData,
+    last: [f64; NV],
+    /// The last solved plan (inputs per prediction step) and whether it is valid.
+    plan: Vec<[f64; NV]>,
+    plan_valid: bool,
+    plan_age: usize,
+}
+
+impl<B> std::fmt::Debug for Mpc<B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mpc")
+            .field("settings", &self.settings)
+            .field("qp", &self.qp)
+            .finish()
+    }
+}
+
+impl<B: Bike> Mpc<B> {
+    /// A controller with these settings and prediction model.
+    pub fn new(settings: MpcSettings, prediction: Prediction<B>) -> Self {
+        let horizon = settings.mpc.horizon;
+        Self {
+            settings,
+            prediction,
+            qp: None,
+            data: Self::empty_data(),
+            last: [0.0; NV],
+            plan: vec![[0.0; NV]; horizon],
+            plan_valid: false,
+            plan_age: 0,
+        }
+    }
+
+    /// The QP, once built (after the first step).
+    pub fn qp(&self) -> Option<&MpcQp> {
+        self.qp.as_ref()
+    }
+
+    /// The QP's size (variables, constraints), once built.
+    pub fn qp_size(&self) -> Option<(usize, usize)> {
+        self.qp.as_ref().map(MpcQp::size)
+    }
+
+    /// The QP data of one step, written into `d` (its vectors keep their sizes, so
+    /// nothing is allocated after the first step).
+    fn update_data(
+        settings: &MpcSettings,
+        prediction: &Prediction<B>,
+        last: &[f64; NV],
+        d: &mut QpData,
+        xa: &SVector<f64, NXA>,
+        demand: f64,
+    ) {
+        let s = settings;
+        let h = s.mpc.prediction_step;
+        let v0 = SVector::<f64, NV>::from(*last);
+        let (f0, a, b) = prediction.linearize(xa, &v0);
+        let c = f0 - a * xa - b * v0;
+        let e = discretize_fixed(&a, &b, &c, h);
+        d.ad.copy_from(&e.fixed_view::<NXA, NXA>(0, 0));
+        d.bd.copy_from(&e.fixed_view::<NXA, NV>(0, NXA));
+        d.cd.copy_from(&e.fixed_view::<NXA, 1>(0, ND));
+        d.x0.copy_from(xa);
+        let x = xa.fixed_rows::<NX>(0).into_owned();
+        let ([lam0, alpha0], [g_lam, g_alpha]) = prediction.slip_gradients(&x);
+        let gx = |g: &[f64; NXA]| g.iter().zip(xa.iter()).map(|(a, b)| a * b).sum::<f64>();
+        let turn = &prediction.rider.turn;
+        let t = &s.tolerances;
+        let bd = &s.bounds;
+        d.q.fill(0.0);
+        d.x_ref.fill(0.0);
+        d.q[PHI] = 1.0 / (t.roll * t.roll);
+        d.x_ref[PHI] = turn.phi;
+        d.q[PSID] = 1.0 / (t.yaw_rate * t.yaw_rate);
+        d.x_ref[PSID] = turn.psid;
+        let lam_off = lam0 - gx(&g_lam);
+        let alpha_off = alpha0 - gx(&g_alpha);
+        let demand = demand.min(0.0);
+        d.outputs[0].g.copy_from_slice(&g_lam);
+        d.outputs[0].target = bd.lambda_rear_target - lam_off;
+        d.outputs[0].weight = 1.0 / (t.rear_slip * t.rear_slip);
+        d.r[V_TRW] = 1.0 / (t.brake * t.brake);
+        d.r[V_TAU] = 1.0 / (t.tau_add * t.tau_add);
+        d.u_ref[V_TRW] = demand;
+        d.u_ref[V_TAU] = 0.0;
+        d.rd[V_TRW] = 1.0 / (t.brake_rate * t.brake_rate);
+        d.rd[V_TAU] = 1.0 / (t.tau_add_rate * t.tau_add_rate);
+        d.u_prev.copy_from_slice(last);
+        // A small band keeps the interior non-empty when the rider does not brake;
+        // the command is clamped to [demand, 0] after the solve.
+        d.u_lo[V_TRW] = demand - 1.0;
+        d.u_hi[V_TRW] = 1.0;
+        d.u_lo[V_TAU] = -bd.tau_add_max;
+        d.u_hi[V_TAU] = bd.tau_add_max;
+        d.rate[0] = bd.tau_add_rate_max * h;
+        let soft = &mut d.soft;
+        soft[0].g.copy_from_slice(&g_alpha);
+        soft[0].lo = -bd.alpha_eq_front_max - alpha_off;
+        soft[0].hi = bd.alpha_eq_front_max - alpha_off;
+        soft[0].scale = 0.1;
+        soft[1].g.copy_from_slice(&g_lam);
+        soft[1].lo = bd.lambda_rear_min - lam_off;
+        soft[1].hi = 10.0 - lam_off;
+        soft[1].scale = 0.05;
+        soft[2].g.fill(0.0);
+        soft[2].g[PHI] = 1.0;
+        soft[2].lo = turn.phi - bd.roll_band;
+        soft[2].hi = turn.phi + bd.roll_band;
+        soft[2].scale = 0.1;
+        d.rho1 = bd.slack_linear;
+        d.rho2 = bd.slack_quadratic;
+    }
+
+    /// QP data of the right sizes, to be filled by `update_data`.
+    fn empty_data() -> QpData {
+        let row = || SoftRow {
+            g: vec![0.0; NXA],
+            lo: 0.0,
+            hi: 0.0,
+            scale: 1.0,
+        };
+        QpData {
+            ad: DMatrix::zeros(NXA, NXA),
+            bd: DMatrix::zeros(NXA, NV),
+            cd: DVector::zeros(NXA),
+            x0: DVector::zeros(NXA),
+            q: vec![0.0; NXA],
+            x_ref: vec![0.0; NXA],
+            outputs: vec![OutputCost {
+                g: vec![0.0; NXA],
+                target: 0.0,
+                weight: 0.0,
+            }],
+            r: vec![0.0; NV],
+            u_ref: vec![0.0; NV],
+            rd: vec![0.0; NV],
+            u_prev: vec![0.0; NV],
+            u_lo: vec![0.0; NV],
+            u_hi: vec![0.0; NV],
+            rate: vec![0.0],
+            soft: vec![row(), row(), row()],
+            rho1: 0.0,
+            rho2: 0.0,
+        }
+    }
+
+    /// The QP's shape for these settings.
+    pub fn shape(&self) -> QpShape {
+        QpShape {
+            nx: NXA,
+            nu: NV,
+            n: self.settings.mpc.horizon,
+            n_soft: 3,
+            n_out: 1,
+            rate_limited: vec![false, true],
+            // What the rows can depend on: alpha_eq,f on the lateral kinematics and
+            // x1 (not on spins, forces or the rider's integrator); lambda_r on x1
+            // and thrd; the roll band on phi.
+            soft_masks: vec![
+                mask(&[PHI, DELTA, X1, Y1, PSID, PHID, DELTAD]),
+                mask(&[X1, THRD]),
+                mask(&[PHI]),
+            ],
+            // The rear slip has only a lower bound.
+            soft_sides: vec![(true, true), (true, false), (true, true)],
+            output_masks: vec![mask(&[X1, THRD])],
+            weighted: mask(&[PHI, PSID]),
+            x_scale: XA_SCALE.to_vec(),
+            u_scale: V_SCALE.to_vec(),
+            tol: 1e-6,
+        }
+    }
+
+    /// One control step at state `x`, rider integrator `z`, brake demand `demand`.
+    ///
+    /// # Errors
+    /// Clarabel refusing the first setup or an update (a bug, not a hard QP: a QP
+    /// that does not solve falls back and is counted).
+    pub fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
+        let start = Instant::now();
+        let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { x[i] } else { z });
+        Self::update_data(
+            &self.settings,
+            &self.prediction,
+            &self.last,
+            &mut self.data,
+            &xa,
+            demand,
+        );
+        let t_qp = Instant::now();
+        if self.qp.is_none() {
+            self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
+        }
+        let Some(qp) = self.qp.as_mut() else {
+            return Err(crate::error::MpcError::Solver(
+                "the QP was not built".into(),
+            ));
+        };
+        let sol = qp.solve(&self.data)?;
+        let solve_time = t_qp.elapsed().as_secs_f64();
+        let (status, iterations) = (sol.status, sol.iterations);
+        let demand = demand.min(0.0);
+        let usable = sol.ok() && sol.u.iter().flatten().all(|v| v.is_finite());
+        if usable {
+            for (p, u) in self.plan.iter_mut().zip(&sol.u) {
+                *p = [u[V_TRW], u[V_TAU]];
+            }
+            self.plan_valid = true;
+            self.plan_age = 0;
+        }
+        let (mut trw, mut tau, fallback) = if usable {
+            (self.plan[0][V_TRW], self.plan[0][V_TAU], false)
+        } else {
+            // Previous plan shifted by the control steps elapsed since it was made.
+            let per = (self.settings.mpc.prediction_step * self.settings.mpc.rate_hz).max(1.0);
+            self.plan_age += 1;
+            let k = (self.plan_age as f64 / per).round() as usize;
+            match self.plan.get(k).filter(|_| self.plan_valid) {
+                Some(u) => (u[V_TRW], u[V_TAU], true),
+                None => (demand, 0.0, true),
+            }
+        };
+        // Never more brake than the rider, never drive; the torque within its limits.
+        trw = trw.clamp(demand, 0.0);
+        let m = self.settings.bounds.tau_add_max;
+        tau = tau.clamp(-m, m);
+        self.last = [trw, tau];
+        Ok(Decision {
+            trw_cmd: trw,
+            tau_add: tau,
+            status,
+            iterations,
+            solve_time,
+            step_time: start.elapsed().as_secs_f64(),
+            fallback,
+        })
+    }
+}
+
+/// The name of a solver status, as Clarabel's `Debug` spells it.
+pub fn status_name(s: SolverStatus) -> &'static str {
+    match s {
+        SolverStatus::Unsolved => "Unsolved",
+        SolverStatus::Solved => "Solved",
+        SolverStatus::PrimalInfeasible => "PrimalInfeasible",
+        SolverStatus::DualInfeasible => "DualInfeasible",
+        SolverStatus::AlmostSolved => "AlmostSolved",
+        SolverStatus::AlmostPrimalInfeasible => "AlmostPrimalInfeasible",
+        SolverStatus::AlmostDualInfeasible => "AlmostDualInfeasible",
+        SolverStatus::MaxIterations => "MaxIterations",
+        SolverStatus::MaxTime => "MaxTime",
+        SolverStatus::NumericalError => "NumericalError",
+        SolverStatus::InsufficientProgress => "InsufficientProgress",
+        SolverStatus::CallbackTerminated => "CallbackTerminated",
+    }
+}
+
+/// An [`Mpc`] over any of the prediction models, behind one type.
+trait MpcStep {
+    fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision>;
+    fn qp_size(&self) -> Option<(usize, usize)>;
+}
+
+impl<B: Bike> MpcStep for Mpc<B> {
+    fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
+        Mpc::step(self, x, z, demand)
+    }
+    fn qp_size(&self) -> Option<(usize, usize)> {
+        Mpc::qp_size(self)
+    }
+}
+
+/// The MPC as a [`Controller`]: on `reset`, the prediction model
+/// (`mpc.prediction_model` of the settings, with the plant's parameters and the
+/// scenario's rider, lock and guard about the plant's turn); every step
+/// [`Mpc::step`]. Its control period is the settings' `mpc.rate_hz`.
+pub struct MpcController {
+    settings: MpcSettings,
+    inner: Option<Box<dyn MpcStep + Send>>,
+}
+
+impl std::fmt::Debug for MpcController {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MpcController")
+            .field("settings", &self.settings)
+            .finish_non_exhaustive()
+    }
+}
+
+impl MpcController {
+    /// An MPC with these settings (built on `reset`).
+    pub fn new(settings: MpcSettings) -> Self {
+        Self {
+            settings,
+            inner: None,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+
+    /// The QP's size (variables, constraints), once built.
+    pub fn qp_size(&self) -> Option<(usize, usize)> {
+        self.inner.as_ref().and_then(|m| m.qp_size())
+    }
+}
+
+impl Controller for MpcController {
+    fn name(&self) -> &str {
+        "mpc"
+    }
+
+    fn period(&self) -> Option<f64> {
+        Some(self.settings.period())
+    }
+
+    fn reset(&mut self, ctx: &LoopContext<'_>) -> std::result::Result<(), ControllerError> {
+        let (p, s, turn) = (ctx.params.clone(), ctx.scenario, ctx.turn());
+        let settings = self.settings.clone();
+        self.inner = Some(match settings.mpc.prediction_model {
+            ModelKind::S2 => Box::new(Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn))),
+            ModelKind::S => Box::new(Mpc::new(settings, Prediction::new(S::new(p)?, s, turn))),
+            _ => Box::new(Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn))),
+        });
+        Ok(())
+    }
+
+    fn step(&mut self, obs: &Observation) -> std::result::Result<Command, ControllerError> {
+        let m = self
+            .inner
+            .as_mut()
+            .ok_or("the MPC was stepped before reset")?;
+        let d = m.step(&obs.x, obs.rider_integrator, obs.brake_demand)?;
+        Ok(Command {
+            trw: Some(d.trw_cmd),
+            tau_add: d.tau_add,
+            solver: Some(SolverReport {
+                solve_time: d.solve_time,
+                iterations: d.iterations,
+                status: status_name(d.status),
+                fallback: d.fallback,
+            }),
+        })
+    }
+}
