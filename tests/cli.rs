@@ -338,11 +338,24 @@ fn mpc_runs_the_study_on_one_plant() {
     assert!(mpc["qp_status_counts"]["Solved"].as_u64().unwrap() > 600);
     let rider = runs.iter().find(|r| r["controller"] == "rider").unwrap();
     assert!(rider["fall_time_s"].is_number() && rider["qp_solve_ms"].is_null());
+    // The LQR, the fourth controller: the same fields as the MPC's entry.
+    let lqr = runs.iter().find(|r| r["controller"] == "lqr").unwrap();
+    let keys = |v: &serde_json::Value| {
+        let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        k
+    };
+    assert_eq!(keys(lqr), keys(mpc));
+    assert!(lqr["fall_time_s"].is_null(), "{lqr}");
+    assert!(lqr["brake_impulse_ratio"].is_number() && lqr["step_ms"]["p99"].is_number());
+    assert!(lqr["clamps"]["brake"].as_u64().unwrap() > 0, "{lqr}");
+    assert!(out.contains("LQR (S3 model)"), "{out}");
     for f in [
         "s3_roll.png",
         "s3_brake.svg",
         "s3_slips.png",
         "s3_mpc_s3.csv",
+        "s3_lqr.csv",
     ] {
         assert!(dir.join(f).exists(), "{f}");
     }

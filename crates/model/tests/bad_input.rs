@@ -305,6 +305,21 @@ mod scenario_files {
         assert!(e.to_string().contains("solver"), "{e}");
         let e = parse(&replaced("h_max = 0.005", "")).unwrap_err();
         assert!(e.to_string().contains("h_max"), "{e}");
+        let e = parse(&replaced("tau_add_max = 30.0", "tau_add_mx = 30.0")).unwrap_err();
+        assert!(e.to_string().contains("tau_add_mx"), "{e}");
+    }
+
+    #[test]
+    fn the_actuators_section_is_optional_with_the_documented_limits() {
+        let a = LOWSIDE_TOML.find("\n[actuators]\n").unwrap();
+        let b = LOWSIDE_TOML.find("\n[run]\n").unwrap();
+        let without = format!("{}{}", &LOWSIDE_TOML[..a], &LOWSIDE_TOML[b..]);
+        let s = parse(&without).unwrap();
+        assert_eq!(s.actuators, Scenario::reference().actuators);
+        assert_eq!(
+            (s.actuators.tau_add_max, s.actuators.tau_add_rate_max),
+            (30.0, 500.0)
+        );
     }
 
     #[test]
@@ -335,6 +350,17 @@ mod scenario_files {
         assert_eq!(
             invalid_field(&replaced("stiffness = 5000.0", "stiffness = -1.0")),
             "steering_lock.stiffness"
+        );
+        assert_eq!(
+            invalid_field(&replaced("tau_add_max = 30.0", "tau_add_max = -30.0")),
+            "actuators.tau_add_max"
+        );
+        assert_eq!(
+            invalid_field(&replaced(
+                "tau_add_rate_max = 500.0",
+                "tau_add_rate_max = 0.0"
+            )),
+            "actuators.tau_add_rate_max"
         );
         assert_eq!(
             invalid_field(&replaced("angle = 0.6108652381980153", "angle = 35.0")),
