@@ -17,8 +17,34 @@ pub enum Error {
     /// From the reports and plots.
     #[error(transparent)]
     Analysis(#[from] motodyn_analysis::AnalysisError),
-    /// A file could not be written.
-    #[error("writing {path}: {source}")]
+    /// A campaign file is not valid TOML for a campaign (unknown or missing key).
+    #[error("campaign file {path}: {message}")]
+    CampaignParse {
+        /// Path.
+        path: String,
+        /// Parser message.
+        message: String,
+    },
+    /// A campaign breaks a rule.
+    #[error("campaign {path}: `{field}`: {message}")]
+    Campaign {
+        /// Path of the campaign file.
+        path: String,
+        /// The field, e.g. `axes[2].range`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// An output directory that cannot be used.
+    #[error("output directory {path}: {message}")]
+    OutDir {
+        /// Path.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
     Io {
         /// Path.
         path: String,

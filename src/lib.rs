@@ -7,9 +7,12 @@
 //! - [`lowside`]: the lowside scenario (SCENARIOS.md) for S, S3, S2: trim, rider,
 //!   brake, steering lock, the run, its summary, CSV and plots;
 //! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots;
-//! - [`mpc`]: the controller study (rider, fixed cap, MPC on plants S3 and S).
+//! - [`mpc`]: the controller study (rider, fixed cap, MPC, LQR on plants S3 and S);
+//! - [`campaign`]: envelope campaigns over speed, roll, friction, braking, any
+//!   field: cases in parallel, `results.csv`, `summary.json`, maps.
 #![warn(missing_docs)]
 
+pub mod campaign;
 pub mod error;
 pub mod lowside;
 pub mod modes;

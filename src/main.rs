@@ -131,6 +131,23 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// An envelope campaign: the cases of a campaign file (TOML) x plants x
+    /// controllers in parallel; results.jsonl as it goes, then results.csv,
+    /// summary.json, summary.txt and maps.
+    Campaign {
+        /// Campaign file (TOML), e.g. campaigns/lowside-envelope.toml.
+        file: PathBuf,
+        /// Output directory (new, empty, or this campaign's with --resume).
+        #[arg(long)]
+        out: PathBuf,
+        /// Threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Skip the runs already in DIR/results.jsonl (the campaign file must be
+        /// unchanged).
+        #[arg(long)]
+        resume: bool,
+    },
     /// The lowside scenario (SCENARIOS.md): trim, rider, brake, fall, for each model;
     /// CSVs, summary.json and the plots of the paper's Figs. 10-16 into a directory.
     Lowside {
@@ -387,6 +404,44 @@ fn run(cli: Cli) -> Result<()> {
             let files = mpc::write_outputs(&scn, Some(&settings), &entries, &out)?;
             println!("\n{}", mpc::table(&entries));
             println!("wrote {} files into {}", files.len(), out.display());
+            Ok(())
+        }
+        Command::Campaign {
+            file,
+            out,
+            threads,
+            resume,
+        } => {
+            if threads == Some(0) {
+                bail!("--threads must be at least 1");
+            }
+            let c = motodyn::campaign::Campaign::load(&file)?;
+            let units = c.cases.len() * c.file.plants.len() * c.controllers.len();
+            println!(
+                "{}: {} cases x {} plants x {} controllers = {units} runs",
+                c.file.name,
+                c.cases.len(),
+                c.file.plants.len(),
+                c.controllers.len()
+            );
+            let t = std::time::Instant::now();
+            let rows = motodyn::campaign::runner::run(
+                &c,
+                &out,
+                motodyn::campaign::runner::Options {
+                    threads,
+                    resume,
+                    progress: true,
+                },
+            )?;
+            let compute = t.elapsed().as_secs_f64();
+            let summary = motodyn::campaign::report::write_all(&c, &rows, &out)?;
+            print!("{}", motodyn::campaign::report::summary_table(&summary));
+            println!(
+                "{} rows in {compute:.1} s; wrote results.csv, summary.json, summary.txt, maps into {}",
+                rows.len(),
+                out.display()
+            );
             Ok(())
         }
         Command::Lowside {

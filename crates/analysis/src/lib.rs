@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod heatmap;
 pub mod plot;
 pub mod table;
 pub mod text;

@@ -151,11 +151,25 @@ pub fn run<C: Controller + ?Sized>(
     plant: ModelKind,
     controller: &mut C,
 ) -> Result<ClosedLoopRun> {
-    let p = scenario.load_params()?;
+    run_with(scenario, &scenario.load_params()?, plant, controller)
+}
+
+/// [`run`] with these plant parameters instead of the scenario's parameter set
+/// (campaigns vary them).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_with<C: Controller + ?Sized>(
+    scenario: &Scenario,
+    params: &Params,
+    plant: ModelKind,
+    controller: &mut C,
+) -> Result<ClosedLoopRun> {
+    let p = params;
     match plant {
-        ModelKind::S3 => run_on(scenario, (plant, &S3::new(p.clone())?), &p, controller),
-        ModelKind::S => run_on(scenario, (plant, &S::new(p.clone())?), &p, controller),
-        ModelKind::S2 => run_on(scenario, (plant, &S2::new(p.clone())?), &p, controller),
+        ModelKind::S3 => run_on(scenario, (plant, &S3::new(p.clone())?), p, controller),
+        ModelKind::S => run_on(scenario, (plant, &S::new(p.clone())?), p, controller),
+        ModelKind::S2 => run_on(scenario, (plant, &S2::new(p.clone())?), p, controller),
         _ => Err(MpcError::InvalidSetting {
             field: "plant",
             value: f64::NAN,

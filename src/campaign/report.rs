@@ -1,0 +1,542 @@
+//! A campaign's reports: `results.csv` (one row per case x plant x controller),
+//! `summary.json` and `summary.txt` (per controller, pairs of controllers, against
+//! the best cap in hindsight), and the maps (heatmaps of outcome and brake ratio
+//! for grid designs, scatter plots coloured by outcome for random ones).
+
+use super::Campaign;
+use super::runner::{Outcome, Row};
+use crate::error::{Error, Result};
+use motodyn_analysis::heatmap::{Heatmap, Scale};
+use motodyn_analysis::plot::{Figure, Markers, Panel};
+use motodyn_analysis::text::TextTable;
+use plotters::style::RGBColor;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn num(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| format!("{x}"))
+}
+
+/// Write `results.csv`.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| Error::OutDir {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let axes = c.axis_paths();
+    let mut header: Vec<String> = vec!["case".into()];
+    header.extend(axes.iter().map(|a| a.to_string()));
+    header.extend(
+        [
+            "plant",
+            "controller",
+            "outcome",
+            "cap_nm",
+            "fall_time_s",
+            "brake_impulse_ratio",
+            "peak_abs_phi_deg",
+            "peak_abs_alpha_eq_front_deg",
+            "peak_abs_sigma_x_rear",
+            "x1_end_mps",
+            "step_median_ms",
+            "step_p99_ms",
+            "step_max_ms",
+            "clamps",
+            "compute_s",
+            "error",
+        ]
+        .map(String::from),
+    );
+    let err = |e: csv::Error| Error::OutDir {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    w.write_record(&header).map_err(err)?;
+    for r in rows {
+        let mut rec = vec![r.case.to_string()];
+        rec.extend(axes.iter().map(|a| num(r.values.get(*a).copied())));
+        rec.extend([
+            r.plant.clone(),
+            r.controller.clone(),
+            r.outcome.name().to_string(),
+            num(r.cap_nm),
+            num(r.fall_time_s),
+            num(r.brake_impulse_ratio),
+            num(r.peak_abs_phi_deg),
+            num(r.peak_abs_alpha_eq_front_deg),
+            num(r.peak_abs_sigma_x_rear),
+            num(r.x1_end_mps),
+            num(r.step_median_ms),
+            num(r.step_p99_ms),
+            num(r.step_max_ms),
+            r.clamps.map_or(String::new(), |c| c.to_string()),
+            format!("{}", r.compute_s),
+            r.error.clone().unwrap_or_default(),
+        ]);
+        w.write_record(&rec).map_err(err)?;
+    }
+    w.flush().map_err(io(path))?;
+    Ok(())
+}
+
+/// Median, 10th percentile and least of a list.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RatioStats {
+    /// Median.
+    pub median: f64,
+    /// 10th percentile.
+    pub p10: f64,
+    /// Least.
+    pub min: f64,
+}
+
+/// One controller on one plant over the campaign.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControllerSummary {
+    /// Plant.
+    pub plant: String,
+    /// Controller label.
+    pub controller: String,
+    /// Cases run.
+    pub cases: usize,
+    /// Outcomes counted.
+    pub outcomes: BTreeMap<String, usize>,
+    /// Cases where it fell.
+    pub falls: usize,
+    /// Falls in cases where the rider alone falls too (null without a rider).
+    pub falls_where_rider_falls: Option<usize>,
+    /// Cases where the rider alone falls and this controller keeps the bike up.
+    pub falls_prevented: Option<usize>,
+    /// Brake ratio over the cases it kept the bike up.
+    pub brake_ratio: Option<RatioStats>,
+    /// Largest peak |phi| over the cases it kept the bike up (deg).
+    pub worst_peak_roll_deg: Option<f64>,
+    /// Largest per-run step p99 (ms).
+    pub worst_step_p99_ms: Option<f64>,
+    /// Largest step (ms).
+    pub worst_step_max_ms: Option<f64>,
+    /// Compute time of its runs (s): total and per case.
+    pub compute_s_total: f64,
+    /// Mean compute time per case (s).
+    pub compute_s_per_case: f64,
+    /// Against the best cap in hindsight (null without a best_cap controller).
+    pub against_best_cap: Option<AgainstBestCap>,
+}
+
+/// A controller against the best constant cap of each case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AgainstBestCap {
+    /// Cases where some cap keeps the bike up.
+    pub feasible: usize,
+    /// Of those, cases where this controller falls (or fails).
+    pub falls_where_a_cap_holds: usize,
+    /// Of those, cases where it brakes at least as much as the best cap, to
+    /// within 0.02 of brake ratio.
+    pub at_least_best_cap: usize,
+    /// `at_least_best_cap / feasible`.
+    pub fraction: Option<f64>,
+}
+
+/// Two controllers on one plant: where one holds and the other does not.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairSummary {
+    /// Plant.
+    pub plant: String,
+    /// First controller.
+    pub a: String,
+    /// Second controller.
+    pub b: String,
+    /// Cases where `a` keeps the bike up and `b` falls or fails.
+    pub a_holds_b_not: Vec<usize>,
+    /// Cases where `b` keeps the bike up and `a` falls or fails.
+    pub b_holds_a_not: Vec<usize>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Campaign name.
+    pub campaign: String,
+    /// The campaign file's hash.
+    pub hash: String,
+    /// Cases.
+    pub cases: usize,
+    /// Axes.
+    pub axes: Vec<String>,
+    /// Per plant and controller.
+    pub controllers: Vec<ControllerSummary>,
+    /// Per pair of controllers.
+    pub pairs: Vec<PairSummary>,
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The summary of the rows.
+pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
+    let mut by: BTreeMap<(String, String), BTreeMap<usize, &Row>> = BTreeMap::new();
+    for r in rows {
+        by.entry((r.plant.clone(), r.controller.clone()))
+            .or_default()
+            .insert(r.case, r);
+    }
+    let plants: Vec<String> = c.file.plants.iter().map(|p| format!("{p:?}")).collect();
+    let labels: Vec<&String> = c.controllers.iter().map(|(l, _)| l).collect();
+    let empty = BTreeMap::new();
+    let mut controllers = Vec::new();
+    let mut pairs = Vec::new();
+    for plant in &plants {
+        let get = |l: &str| by.get(&(plant.clone(), l.to_string())).unwrap_or(&empty);
+        let rider = labels.iter().any(|l| *l == "rider").then(|| get("rider"));
+        let best = labels
+            .iter()
+            .any(|l| *l == "best_cap")
+            .then(|| get("best_cap"));
+        for label in &labels {
+            let mine = get(label);
+            let mut outcomes = BTreeMap::new();
+            for r in mine.values() {
+                *outcomes.entry(r.outcome.name().to_string()).or_insert(0) += 1;
+            }
+            let held: Vec<&&Row> = mine.values().filter(|r| r.held()).collect();
+            let mut ratios: Vec<f64> = held.iter().filter_map(|r| r.brake_impulse_ratio).collect();
+            ratios.sort_by(f64::total_cmp);
+            let max = |f: &dyn Fn(&Row) -> Option<f64>, rs: &mut dyn Iterator<Item = &Row>| {
+                rs.filter_map(f)
+                    .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))))
+            };
+            let rider_fell =
+                |case: usize| rider.and_then(|m| m.get(&case)).is_some_and(|r| r.fell());
+            let compute: f64 = mine.values().map(|r| r.compute_s).sum();
+            controllers.push(ControllerSummary {
+                plant: plant.clone(),
+                controller: label.to_string(),
+                cases: mine.len(),
+                outcomes,
+                falls: mine.values().filter(|r| r.fell()).count(),
+                falls_where_rider_falls: rider.map(|_| {
+                    mine.values()
+                        .filter(|r| r.fell() && rider_fell(r.case))
+                        .count()
+                }),
+                falls_prevented: rider.map(|_| {
+                    mine.values()
+                        .filter(|r| r.held() && rider_fell(r.case))
+                        .count()
+                }),
+                brake_ratio: (!ratios.is_empty()).then(|| RatioStats {
+                    median: quantile(&ratios, 0.5),
+                    p10: quantile(&ratios, 0.1),
+                    min: ratios[0],
+                }),
+                worst_peak_roll_deg: max(&|r| r.peak_abs_phi_deg, &mut held.iter().map(|r| **r)),
+                worst_step_p99_ms: max(&|r| r.step_p99_ms, &mut mine.values().copied()),
+                worst_step_max_ms: max(&|r| r.step_max_ms, &mut mine.values().copied()),
+                compute_s_total: compute,
+                compute_s_per_case: compute / mine.len().max(1) as f64,
+                against_best_cap: best.filter(|_| label.as_str() != "best_cap").map(|b| {
+                    let feasible: Vec<&&Row> = b
+                        .values()
+                        .filter(|r| r.held() && r.cap_nm.is_some())
+                        .collect();
+                    let mut fails = 0;
+                    let mut at_least = 0;
+                    for f in &feasible {
+                        match mine.get(&f.case) {
+                            Some(r) if r.held() => {
+                                let (a, b) = (r.brake_impulse_ratio, f.brake_impulse_ratio);
+                                if let (Some(a), Some(b)) = (a, b)
+                                    && a >= b - 0.02
+                                {
+                                    at_least += 1;
+                                }
+                            }
+                            _ => fails += 1,
+                        }
+                    }
+                    AgainstBestCap {
+                        feasible: feasible.len(),
+                        falls_where_a_cap_holds: fails,
+                        at_least_best_cap: at_least,
+                        fraction: (!feasible.is_empty())
+                            .then(|| at_least as f64 / feasible.len() as f64),
+                    }
+                }),
+            });
+        }
+        for (i, a) in labels.iter().enumerate() {
+            for b in &labels[i + 1..] {
+                let (ma, mb) = (get(a), get(b));
+                let cases: Vec<usize> = ma.keys().filter(|k| mb.contains_key(k)).copied().collect();
+                let holds =
+                    |m: &BTreeMap<usize, &Row>, k: usize| m.get(&k).is_some_and(|r| r.held());
+                let no_turn = |m: &BTreeMap<usize, &Row>, k: usize| {
+                    m.get(&k).is_some_and(|r| r.outcome == Outcome::NoTurn)
+                };
+                pairs.push(PairSummary {
+                    plant: plant.clone(),
+                    a: a.to_string(),
+                    b: b.to_string(),
+                    a_holds_b_not: cases
+                        .iter()
+                        .copied()
+                        .filter(|&k| holds(ma, k) && !holds(mb, k) && !no_turn(mb, k))
+                        .collect(),
+                    b_holds_a_not: cases
+                        .iter()
+                        .copied()
+                        .filter(|&k| holds(mb, k) && !holds(ma, k) && !no_turn(ma, k))
+                        .collect(),
+                });
+            }
+        }
+    }
+    Summary {
+        campaign: c.file.name.clone(),
+        hash: c.hash.clone(),
+        cases: c.cases.len(),
+        axes: c.axis_paths().iter().map(|s| s.to_string()).collect(),
+        controllers,
+        pairs,
+    }
+}
+
+/// The summary as a table.
+pub fn summary_table(s: &Summary) -> String {
+    let mut t = TextTable::new(&[
+        "plant",
+        "controller",
+        "cases",
+        "falls",
+        "prevented",
+        "no turn",
+        "errors",
+        "ratio med/p10/min",
+        "vs best cap",
+        "worst roll [deg]",
+        "step p99/max [ms]",
+        "compute [s/case]",
+    ]);
+    let o = |c: &ControllerSummary, k: &str| c.outcomes.get(k).copied().unwrap_or(0);
+    for c in &s.controllers {
+        t.row(vec![
+            c.plant.clone(),
+            c.controller.clone(),
+            c.cases.to_string(),
+            c.falls.to_string(),
+            c.falls_prevented.map_or("-".into(), |v| v.to_string()),
+            o(c, "no_turn").to_string(),
+            (o(c, "sim_error") + o(c, "controller_error")).to_string(),
+            c.brake_ratio.map_or("-".into(), |r| {
+                format!("{:.3}/{:.3}/{:.3}", r.median, r.p10, r.min)
+            }),
+            c.against_best_cap.as_ref().map_or("-".into(), |b| {
+                format!(
+                    "{}/{} >= cap-0.02, {} falls",
+                    b.at_least_best_cap, b.feasible, b.falls_where_a_cap_holds
+                )
+            }),
+            c.worst_peak_roll_deg
+                .map_or("-".into(), |v| format!("{v:.1}")),
+            match (c.worst_step_p99_ms, c.worst_step_max_ms) {
+                (Some(a), Some(b)) => format!("{a:.3}/{b:.3}"),
+                _ => "-".into(),
+            },
+            format!("{:.2}", c.compute_s_per_case),
+        ]);
+    }
+    let mut out = t.render();
+    out.push('\n');
+    for p in &s.pairs {
+        if p.a_holds_b_not.is_empty() && p.b_holds_a_not.is_empty() {
+            continue;
+        }
+        out.push_str(&format!(
+            "{}: {} holds where {} does not in {} cases; the reverse in {}\n",
+            p.plant,
+            p.a,
+            p.b,
+            p.a_holds_b_not.len(),
+            p.b_holds_a_not.len()
+        ));
+    }
+    out
+}
+
+fn slug(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// An axis value as plotted: angles in degrees.
+fn shown(path: &str, v: f64) -> f64 {
+    if path.ends_with("roll") || path.ends_with("angle") {
+        v.to_degrees()
+    } else {
+        v
+    }
+}
+
+fn axis_label(path: &str) -> String {
+    match path {
+        "turn.speed" => "speed [m/s]".into(),
+        "turn.roll" => "roll [deg]".into(),
+        "brake.peak" => "brake peak [N m]".into(),
+        "brake.ramp" => "brake ramp [s]".into(),
+        "road.friction" => "road friction [-]".into(),
+        p if p.ends_with("angle") => format!("{p} [deg]"),
+        p => p.to_string(),
+    }
+}
+
+/// Write the maps into `dir/maps/`.
+///
+/// # Errors
+/// A figure cannot be written.
+pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let maps = dir.join("maps");
+    let grid = matches!(c.file.design, super::Design::Grid {});
+    for m in &c.file.maps {
+        for plant in c.file.plants.iter().map(|p| format!("{p:?}")) {
+            for (label, _) in &c.controllers {
+                let mine: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| r.plant == plant && &r.controller == label)
+                    .collect();
+                let stem = format!(
+                    "{}_{}_{}_{}",
+                    slug(&plant),
+                    slug(label),
+                    slug(&m.x),
+                    slug(&m.y)
+                );
+                let title = |what: &str| format!("plant {plant}, {label}: {what}");
+                if grid {
+                    let uniq = |p: &str| {
+                        let mut v: Vec<f64> = mine
+                            .iter()
+                            .filter_map(|r| r.values.get(p).copied())
+                            .collect();
+                        v.sort_by(f64::total_cmp);
+                        v.dedup();
+                        v
+                    };
+                    let (xs, ys) = (uniq(&m.x), uniq(&m.y));
+                    let (xr, yr) = (&xs, &ys);
+                    let cell_rows = |i: usize, j: usize| {
+                        mine.iter().filter(move |r| {
+                            r.values.get(&m.x) == Some(&xr[i]) && r.values.get(&m.y) == Some(&yr[j])
+                        })
+                    };
+                    let mut falls = Vec::new();
+                    let mut ratios = Vec::new();
+                    for j in 0..ys.len() {
+                        for i in 0..xs.len() {
+                            let ok: Vec<&&Row> = cell_rows(i, j)
+                                .filter(|r| r.outcome == Outcome::Ok)
+                                .collect();
+                            falls.push((!ok.is_empty()).then(|| {
+                                ok.iter().filter(|r| r.fell()).count() as f64 / ok.len() as f64
+                            }));
+                            let mut rs: Vec<f64> = ok
+                                .iter()
+                                .filter(|r| r.held())
+                                .filter_map(|r| r.brake_impulse_ratio)
+                                .collect();
+                            rs.sort_by(f64::total_cmp);
+                            ratios.push((!rs.is_empty()).then(|| quantile(&rs, 0.5)));
+                        }
+                    }
+                    let show =
+                        |p: &str, v: &[f64]| v.iter().map(|x| shown(p, *x)).collect::<Vec<f64>>();
+                    let base = Heatmap {
+                        title: title("fraction of cases that fall"),
+                        x_label: axis_label(&m.x),
+                        y_label: axis_label(&m.y),
+                        x: show(&m.x, &xs),
+                        y: show(&m.y, &ys),
+                        cells: falls,
+                        empty_label: "no turn".into(),
+                        range: (0.0, 1.0),
+                        scale: Scale::Risk,
+                        bar_label: "falls".into(),
+                    };
+                    written.extend(base.write(&maps.join(format!("{stem}_outcome")))?);
+                    let ratio = Heatmap {
+                        title: title("median brake ratio where it holds"),
+                        cells: ratios,
+                        empty_label: "-".into(),
+                        scale: Scale::Viridis,
+                        bar_label: "brake ratio".into(),
+                        ..base
+                    };
+                    written.extend(ratio.write(&maps.join(format!("{stem}_brake_ratio")))?);
+                } else {
+                    let color = |r: &Row| match (r.outcome, r.held()) {
+                        (Outcome::Ok, true) => RGBColor(26, 152, 80),
+                        (Outcome::Ok, false) => RGBColor(215, 48, 39),
+                        (Outcome::NoTurn, _) => RGBColor(170, 170, 170),
+                        _ => RGBColor(0, 0, 0),
+                    };
+                    let pts: Vec<&&Row> = mine
+                        .iter()
+                        .filter(|r| r.values.contains_key(&m.x) && r.values.contains_key(&m.y))
+                        .collect();
+                    let markers = Markers {
+                        x: pts.iter().map(|r| shown(&m.x, r.values[&m.x])).collect(),
+                        y: pts.iter().map(|r| shown(&m.y, r.values[&m.y])).collect(),
+                        colors: pts.iter().map(|r| color(r)).collect(),
+                        size: 5,
+                    };
+                    let fig = Figure::new(
+                        title("green holds, red falls, grey no turn, black error"),
+                        axis_label(&m.x),
+                    )
+                    .panel(Panel::new(axis_label(&m.y)).markers(markers));
+                    written.extend(fig.write(&maps.join(format!("{stem}_scatter")))?);
+                }
+            }
+        }
+    }
+    Ok(written)
+}
+
+/// Write `results.csv`, `summary.json`, `summary.txt` and the maps; returns the
+/// summary.
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write_all(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Summary> {
+    write_csv(c, rows, &dir.join("results.csv"))?;
+    let s = summarize(c, rows);
+    let p = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(&s).map_err(|e| Error::OutDir {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(&p, json + "\n").map_err(io(&p))?;
+    let p = dir.join("summary.txt");
+    std::fs::write(&p, summary_table(&s)).map_err(io(&p))?;
+    write_maps(c, rows, dir)?;
+    Ok(s)
+}

@@ -1,0 +1,450 @@
+//! Running a campaign: every case x plant x controller on a rayon pool, each
+//! finished row appended to `results.jsonl` at once (flushed), `--resume`
+//! skipping the rows already there, results ordered by case whatever the thread
+//! count.
+
+use super::{Campaign, CampaignController};
+use crate::error::{Error, Result};
+use crate::mpc::summarize;
+use indicatif::{ProgressBar, ProgressStyle};
+use motodyn_linearize::LinearizeError;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::{ModelKind, Params};
+use motodyn_mpc::MpcError;
+use motodyn_mpc::closed_loop::{ClosedLoopRun, run_with};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write;
+use std::path::Path;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// How a row ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The run went to its end or to a fall.
+    Ok,
+    /// The plant has no steady turn at the case's speed and roll.
+    NoTurn,
+    /// The simulation failed.
+    SimError,
+    /// The controller failed.
+    ControllerError,
+}
+
+impl Outcome {
+    /// The name in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::NoTurn => "no_turn",
+            Self::SimError => "sim_error",
+            Self::ControllerError => "controller_error",
+        }
+    }
+}
+
+/// One case x plant x controller: a line of `results.jsonl` and a row of
+/// `results.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Case index.
+    pub case: usize,
+    /// The axis values, by path.
+    pub values: BTreeMap<String, f64>,
+    /// Plant ("S", "S3").
+    pub plant: String,
+    /// Controller label.
+    pub controller: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The error, if it failed.
+    pub error: Option<String>,
+    /// The cap (N m): a fixed cap's, or the best cap found.
+    pub cap_nm: Option<f64>,
+    /// Fall time (s), null if none.
+    pub fall_time_s: Option<f64>,
+    /// Applied over demanded brake impulse in the braking window.
+    pub brake_impulse_ratio: Option<f64>,
+    /// Largest |phi| (deg).
+    pub peak_abs_phi_deg: Option<f64>,
+    /// Largest |alpha_eq| of the front tyre (deg).
+    pub peak_abs_alpha_eq_front_deg: Option<f64>,
+    /// Largest |sigma_x| of the rear tyre.
+    pub peak_abs_sigma_x_rear: Option<f64>,
+    /// Forward speed at the end (m/s).
+    pub x1_end_mps: Option<f64>,
+    /// Controller step time, median (ms).
+    pub step_median_ms: Option<f64>,
+    /// Controller step time, 99th percentile (ms).
+    pub step_p99_ms: Option<f64>,
+    /// Controller step time, largest (ms).
+    pub step_max_ms: Option<f64>,
+    /// Commands the loop clamped.
+    pub clamps: Option<usize>,
+    /// Wall time of the trim and simulation (s), no output writing.
+    pub compute_s: f64,
+}
+
+impl Row {
+    /// Whether the bike stayed up (an `ok` row without a fall).
+    pub fn held(&self) -> bool {
+        self.outcome == Outcome::Ok && self.fall_time_s.is_none()
+    }
+    /// Whether the bike fell (an `ok` row with a fall).
+    pub fn fell(&self) -> bool {
+        self.outcome == Outcome::Ok && self.fall_time_s.is_some()
+    }
+}
+
+fn classify(e: &MpcError) -> Outcome {
+    match e {
+        MpcError::Linearize(
+            LinearizeError::NoSuchTurn { .. } | LinearizeError::NotConverged { .. },
+        ) => Outcome::NoTurn,
+        MpcError::ControllerReset { .. }
+        | MpcError::ControllerStep { .. }
+        | MpcError::BadCommand { .. }
+        | MpcError::Riccati { .. }
+        | MpcError::Solver(_) => Outcome::ControllerError,
+        _ => Outcome::SimError,
+    }
+}
+
+fn row_of(
+    base: (usize, &BTreeMap<String, f64>, ModelKind, &str),
+    result: std::result::Result<(ClosedLoopRun, Option<f64>), MpcError>,
+    compute_s: f64,
+) -> Row {
+    let (case, values, plant, label) = base;
+    let mut row = Row {
+        case,
+        values: values.clone(),
+        plant: format!("{plant:?}"),
+        controller: label.to_string(),
+        outcome: Outcome::Ok,
+        error: None,
+        cap_nm: None,
+        fall_time_s: None,
+        brake_impulse_ratio: None,
+        peak_abs_phi_deg: None,
+        peak_abs_alpha_eq_front_deg: None,
+        peak_abs_sigma_x_rear: None,
+        x1_end_mps: None,
+        step_median_ms: None,
+        step_p99_ms: None,
+        step_max_ms: None,
+        clamps: None,
+        compute_s,
+    };
+    match result {
+        Err(e) => {
+            row.outcome = classify(&e);
+            row.error = Some(e.to_string());
+        }
+        Ok((run, cap)) => {
+            let s = summarize(&run, None, cap);
+            row.cap_nm = cap;
+            row.fall_time_s = s.fall_time_s;
+            row.brake_impulse_ratio = s.brake_impulse_ratio;
+            row.peak_abs_phi_deg = Some(s.peak_abs_phi_deg);
+            row.peak_abs_alpha_eq_front_deg = Some(s.peak_abs_alpha_eq_front_deg);
+            row.peak_abs_sigma_x_rear = Some(s.peak_abs_sigma_x_rear);
+            row.x1_end_mps = Some(s.x1_end_mps);
+            row.step_median_ms = s.step_ms.map(|m| m.median);
+            row.step_p99_ms = s.step_ms.map(|m| m.p99);
+            row.step_max_ms = s.step_ms.map(|m| m.max);
+            row.clamps = Some(s.clamps.total());
+        }
+    }
+    row
+}
+
+/// Run one controller of the campaign on one plant in one case's scenario.
+fn run_controller(
+    scenario: &Scenario,
+    params: &Params,
+    plant: ModelKind,
+    controller: &CampaignController,
+) -> std::result::Result<(ClosedLoopRun, Option<f64>), MpcError> {
+    match controller {
+        CampaignController::Builtin(kind) => {
+            let cap = match kind {
+                motodyn_mpc::builtin::ControllerKind::FixedCap(c) => Some(*c),
+                _ => None,
+            };
+            Ok((run_with(scenario, params, plant, &mut kind.build())?, cap))
+        }
+        CampaignController::Custom(make) => {
+            Ok((run_with(scenario, params, plant, &mut make())?, None))
+        }
+        CampaignController::BestCap(caps) => {
+            // As `motodyn mpc`: the largest cap that does not fall; if every cap
+            // falls, the smallest cap's run.
+            let mut best: Option<(ClosedLoopRun, f64)> = None;
+            let mut first: Option<ClosedLoopRun> = None;
+            for &c in caps {
+                let kind = motodyn_mpc::builtin::ControllerKind::FixedCap(c);
+                let r = run_with(scenario, params, plant, &mut kind.build())?;
+                if r.fall_time.is_none() {
+                    best = Some((r, c));
+                } else if first.is_none() {
+                    first = Some(r);
+                }
+            }
+            match (best, first) {
+                (Some((r, c)), _) => Ok((r, Some(c))),
+                (None, Some(r)) => Ok((r, None)),
+                (None, None) => Err(MpcError::InvalidSetting {
+                    field: "best_cap.caps",
+                    value: f64::NAN,
+                    rule: "list at least one cap",
+                }),
+            }
+        }
+    }
+}
+
+/// The rows of one case: every plant x controller, in order. Runs in this thread.
+///
+/// # Errors
+/// `case` out of range.
+pub fn run_case(c: &Campaign, case: usize) -> Result<Vec<Row>> {
+    let units: Vec<(usize, usize)> = (0..c.file.plants.len())
+        .flat_map(|p| (0..c.controllers.len()).map(move |k| (p, k)))
+        .collect();
+    units
+        .into_iter()
+        .map(|(p, k)| run_unit(c, case, p, k))
+        .collect()
+}
+
+fn run_unit(c: &Campaign, case: usize, p: usize, k: usize) -> Result<Row> {
+    let (scenario, params) = c.case(case)?;
+    let plant = c.file.plants[p];
+    let (label, ctrl) = &c.controllers[k];
+    let values: BTreeMap<String, f64> = c
+        .axis_paths()
+        .into_iter()
+        .map(String::from)
+        .zip(c.cases[case].iter().copied())
+        .collect();
+    let start = Instant::now();
+    let result = run_controller(&scenario, &params, plant, ctrl);
+    Ok(row_of(
+        (case, &values, plant, label),
+        result,
+        start.elapsed().as_secs_f64(),
+    ))
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Options {
+    /// Threads (default: all cores).
+    pub threads: Option<usize>,
+    /// Skip the rows already in `results.jsonl`.
+    pub resume: bool,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// What is recorded of a campaign in its output directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Marker {
+    name: String,
+    origin: String,
+    hash: String,
+    cases: usize,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Check the output directory before any run: create it, and refuse one that
+/// holds something else than this campaign (or, with `resume`, anything but this
+/// campaign unchanged). Returns the rows already done (with `resume`).
+///
+/// # Errors
+/// [`Error::OutDir`] saying what is wrong, [`Error::Io`].
+pub fn prepare_out(c: &Campaign, out: &Path, resume: bool) -> Result<Vec<Row>> {
+    let marker_path = out.join("campaign.json");
+    let bad = |message: String| Error::OutDir {
+        path: out.display().to_string(),
+        message,
+    };
+    let existing: Option<Marker> = std::fs::read_to_string(&marker_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    if out.exists() && !out.is_dir() {
+        return Err(bad("exists and is not a directory".into()));
+    }
+    let empty = !out.exists() || std::fs::read_dir(out).map_err(io(out))?.next().is_none();
+    match (&existing, resume) {
+        (Some(m), true) if m.hash != c.hash => {
+            return Err(bad(format!(
+                "holds campaign `{}` from {} with another file hash: the campaign file changed since; \
+                 run without --resume into a new directory",
+                m.name, m.origin
+            )));
+        }
+        (None, true) if !empty => {
+            return Err(bad(
+                "holds something other than a campaign: nothing to resume".into(),
+            ));
+        }
+        (Some(m), false) if m.hash != c.hash => {
+            return Err(bad(format!(
+                "holds another campaign (`{}` from {}); use a new directory",
+                m.name, m.origin
+            )));
+        }
+        (None, false) if !empty => {
+            return Err(bad(
+                "holds something other than this campaign; use a new or empty directory".into(),
+            ));
+        }
+        _ => {}
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let marker = Marker {
+        name: c.file.name.clone(),
+        origin: c.origin.clone(),
+        hash: c.hash.clone(),
+        cases: c.cases.len(),
+    };
+    let text = serde_json::to_string_pretty(&marker).map_err(|e| bad(e.to_string()))?;
+    std::fs::write(&marker_path, text + "\n").map_err(io(&marker_path))?;
+    let jsonl = out.join("results.jsonl");
+    if !resume {
+        std::fs::write(&jsonl, "").map_err(io(&jsonl))?;
+        return Ok(Vec::new());
+    }
+    // A line cut short by an interruption does not parse and is run again.
+    let text = std::fs::read_to_string(&jsonl).unwrap_or_default();
+    let mut seen = HashSet::new();
+    let mut rows = Vec::new();
+    for line in text.lines() {
+        if let Ok(r) = serde_json::from_str::<Row>(line)
+            && r.case < c.cases.len()
+            && seen.insert((r.case, r.plant.clone(), r.controller.clone()))
+        {
+            rows.push(r);
+        }
+    }
+    // Rewrite the log without the cut line, so that appends start on a new line.
+    let mut clean = String::new();
+    for r in &rows {
+        clean.push_str(&serde_json::to_string(r).map_err(|e| bad(e.to_string()))?);
+        clean.push('\n');
+    }
+    std::fs::write(&jsonl, clean).map_err(io(&jsonl))?;
+    Ok(rows)
+}
+
+/// Run the campaign into `out`: rows appended to `results.jsonl` as they finish;
+/// returns all rows ordered by case, plant and controller.
+///
+/// # Errors
+/// The output directory cannot be used or written; a thread pool cannot start.
+pub fn run(c: &Campaign, out: &Path, opts: Options) -> Result<Vec<Row>> {
+    let done = prepare_out(c, out, opts.resume)?;
+    let key = |r: &Row| (r.case, r.plant.clone(), r.controller.clone());
+    let have: HashSet<_> = done.iter().map(key).collect();
+    let mut units = Vec::new();
+    for case in 0..c.cases.len() {
+        for (p, plant) in c.file.plants.iter().enumerate() {
+            for (k, (label, _)) in c.controllers.iter().enumerate() {
+                if !have.contains(&(case, format!("{plant:?}"), label.clone())) {
+                    units.push((case, p, k));
+                }
+            }
+        }
+    }
+    let jsonl = out.join("results.jsonl");
+    let file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&jsonl)
+        .map_err(io(&jsonl))?;
+    let log = Mutex::new(file);
+    let bar = if opts.progress {
+        let b = ProgressBar::new(units.len() as u64);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta} {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let falls = AtomicUsize::new(0);
+    let failures = AtomicUsize::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::OutDir {
+            path: out.display().to_string(),
+            message: format!("cannot start the thread pool: {e}"),
+        })?;
+    let fresh: Vec<Result<Row>> = pool.install(|| {
+        units
+            .par_iter()
+            .map(|&(case, p, k)| {
+                let row = run_unit(c, case, p, k)?;
+                let line = serde_json::to_string(&row).map_err(|e| Error::OutDir {
+                    path: jsonl.display().to_string(),
+                    message: e.to_string(),
+                })? + "\n";
+                {
+                    let mut f = log.lock().unwrap_or_else(|e| e.into_inner());
+                    f.write_all(line.as_bytes())
+                        .and_then(|()| f.flush())
+                        .map_err(io(&jsonl))?;
+                }
+                if row.fell() {
+                    falls.fetch_add(1, Ordering::Relaxed);
+                }
+                if row.outcome != super::runner::Outcome::Ok {
+                    failures.fetch_add(1, Ordering::Relaxed);
+                }
+                bar.set_message(format!(
+                    "falls {}, not ok {}",
+                    falls.load(Ordering::Relaxed),
+                    failures.load(Ordering::Relaxed)
+                ));
+                bar.inc(1);
+                Ok(row)
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let mut rows = done;
+    for r in fresh {
+        rows.push(r?);
+    }
+    let order = |r: &Row| {
+        let p = c
+            .file
+            .plants
+            .iter()
+            .position(|k| format!("{k:?}") == r.plant)
+            .unwrap_or(usize::MAX);
+        let k = c
+            .controllers
+            .iter()
+            .position(|(l, _)| *l == r.controller)
+            .unwrap_or(usize::MAX);
+        (r.case, p, k)
+    };
+    rows.sort_by_key(order);
+    Ok(rows)
+}

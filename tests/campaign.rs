@@ -1,0 +1,409 @@
+//! Envelope campaigns: the file's rules, the designs, the axes applied to the
+//! scenario and the parameters, results that do not depend on the thread count,
+//! resuming, a case without a turn, the reports.
+
+use motodyn::campaign::runner::{Options, Outcome, Row, run, run_case};
+use motodyn::campaign::{Campaign, CampaignController, apply, report};
+use motodyn::error::Error;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::{ModelKind, Params};
+use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+const SMALL: &str = r#"
+name = "small"
+scenario = "lowside"
+plants = ["s3"]
+
+[[controllers]]
+kind = "rider"
+
+[[controllers]]
+kind = "fixed_cap"
+caps = [70.0, 200.0]
+
+[[controllers]]
+kind = "lqr"
+
+[[axes]]
+path = "turn.roll"
+values = [-0.5235987755982988, -0.6981317007977318]
+
+[[axes]]
+path = "road.friction"
+values = [0.8, 1.0]
+
+[design]
+kind = "grid"
+
+[[maps]]
+x = "turn.roll"
+y = "road.friction"
+"#;
+
+fn small() -> Campaign {
+    Campaign::from_toml_str(SMALL, "small.toml", None).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("motodyn-campaign-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    d
+}
+
+/// The fields that are physics, not timing.
+fn physics(r: &Row) -> String {
+    format!(
+        "{} {:?} {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+        r.case,
+        r.values,
+        r.plant,
+        r.controller,
+        r.outcome,
+        r.cap_nm,
+        r.fall_time_s,
+        r.brake_impulse_ratio,
+        r.peak_abs_phi_deg,
+        r.peak_abs_alpha_eq_front_deg,
+        r.peak_abs_sigma_x_rear,
+        r.x1_end_mps,
+        r.clamps
+    )
+}
+
+#[test]
+fn the_grid_is_full_factorial_and_the_labels_one_per_cap() {
+    let c = small();
+    assert_eq!(c.cases.len(), 4);
+    assert_eq!(c.cases[1], vec![-0.5235987755982988, 1.0]);
+    let labels: Vec<&str> = c.controllers.iter().map(|(l, _)| l.as_str()).collect();
+    assert_eq!(labels, ["rider", "fixed_cap_70", "fixed_cap_200", "lqr"]);
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
+    let c = small();
+    let (d1, d2) = (tmp("t1"), tmp("t2"));
+    let opts = |threads| Options {
+        threads: Some(threads),
+        resume: false,
+        progress: false,
+    };
+    let r1 = run(&c, &d1, opts(1)).unwrap();
+    let r2 = run(&c, &d2, opts(2)).unwrap();
+    assert_eq!(r1.len(), 16);
+    let p1: Vec<String> = r1.iter().map(physics).collect();
+    let p2: Vec<String> = r2.iter().map(physics).collect();
+    assert_eq!(p1, p2);
+    // Case order in the results, whatever the order of completion.
+    assert!(r1.windows(2).all(|w| w[0].case <= w[1].case));
+    // The 40 deg turn on friction 0.8 does not exist: a row per controller, the
+    // campaign goes on.
+    let no_turn: Vec<&Row> = r1.iter().filter(|r| r.outcome == Outcome::NoTurn).collect();
+    assert_eq!(no_turn.len(), 4);
+    assert!(
+        no_turn
+            .iter()
+            .all(|r| r.case == 2 && r.error.as_deref().unwrap().contains("turn"))
+    );
+    // Resume: every run is in results.jsonl, so none runs again.
+    let log = std::fs::read_to_string(d1.join("results.jsonl")).unwrap();
+    assert_eq!(log.lines().count(), 16);
+    let again = run(
+        &c,
+        &d1,
+        Options {
+            resume: true,
+            ..opts(2)
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        std::fs::read_to_string(d1.join("results.jsonl")).unwrap(),
+        log
+    );
+    assert_eq!(again, r1);
+    // An interrupted log (five rows and a cut line) is completed.
+    let cut: String = log
+        .lines()
+        .take(5)
+        .map(|l| format!("{l}\n"))
+        .collect::<String>()
+        + &log[..40];
+    std::fs::write(d1.join("results.jsonl"), cut).unwrap();
+    let done = run(
+        &c,
+        &d1,
+        Options {
+            resume: true,
+            ..opts(2)
+        },
+    )
+    .unwrap();
+    assert_eq!(done.iter().map(physics).collect::<Vec<_>>(), p1);
+    assert_eq!(
+        std::fs::read_to_string(d1.join("results.jsonl"))
+            .unwrap()
+            .lines()
+            .count(),
+        16
+    );
+    // A changed campaign file is refused on resume.
+    let changed =
+        Campaign::from_toml_str(&SMALL.replace("0.8, 1.0", "0.9, 1.0"), "small.toml", None)
+            .unwrap();
+    match run(
+        &changed,
+        &d1,
+        Options {
+            resume: true,
+            ..opts(2)
+        },
+    ) {
+        Err(Error::OutDir { message, .. }) => assert!(message.contains("changed"), "{message}"),
+        other => panic!("{other:?}"),
+    }
+    // Reports: CSV rows, summary, maps.
+    let s = report::write_all(&c, &r1, &d1).unwrap();
+    let csv = std::fs::read_to_string(d1.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 17);
+    assert!(csv.starts_with("case,turn.roll,road.friction,plant,controller,outcome,"));
+    let rider = &s.controllers[0];
+    assert_eq!(
+        (
+            rider.controller.as_str(),
+            rider.cases,
+            rider.outcomes["no_turn"]
+        ),
+        ("rider", 4, 1)
+    );
+    assert_eq!(rider.falls, 3, "the rider falls wherever a turn exists");
+    let cap70 = &s.controllers[1];
+    assert_eq!(cap70.falls, 0);
+    assert_eq!(cap70.falls_prevented, Some(3));
+    let cap200 = &s.controllers[2];
+    assert!(cap200.falls > 0, "{cap200:?}");
+    let pair = s
+        .pairs
+        .iter()
+        .find(|p| p.a == "fixed_cap_70" && p.b == "fixed_cap_200")
+        .unwrap();
+    assert!(
+        !pair.a_holds_b_not.is_empty() && pair.b_holds_a_not.is_empty(),
+        "{pair:?}"
+    );
+    for f in [
+        "s3_lqr_turn_roll_road_friction_outcome.png",
+        "s3_rider_turn_roll_road_friction_brake_ratio.svg",
+    ] {
+        assert!(d1.join("maps").join(f).exists(), "{f}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d1.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["controllers"][1]["falls_prevented"], 3);
+    std::fs::remove_dir_all(&d1).ok();
+    std::fs::remove_dir_all(&d2).ok();
+}
+
+#[test]
+fn the_output_directory_is_checked_before_any_run() {
+    let c = small();
+    let d = tmp("foreign");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("notes.txt"), "mine").unwrap();
+    let opts = Options::default();
+    match run(&c, &d, opts) {
+        Err(Error::OutDir { message, .. }) => {
+            assert!(message.contains("something other"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+    match run(
+        &c,
+        &d,
+        Options {
+            resume: true,
+            ..opts
+        },
+    ) {
+        Err(Error::OutDir { message, .. }) => {
+            assert!(message.contains("nothing to resume"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+    // Under a file: cannot be created.
+    let under = d.join("notes.txt").join("out");
+    assert!(matches!(
+        run(&c, &under, opts),
+        Err(Error::Io { .. } | Error::OutDir { .. })
+    ));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+fn field_of(text: &str) -> String {
+    match Campaign::from_toml_str(text, "bad.toml", None) {
+        Err(Error::Campaign { field, .. }) => field,
+        Err(Error::CampaignParse { message, .. }) => format!("parse: {message}"),
+        Err(e) => format!("other: {e}"),
+        Ok(_) => "ok".into(),
+    }
+}
+
+#[test]
+fn bad_campaign_files_name_the_field() {
+    let r = |from: &str, to: &str| {
+        assert!(SMALL.contains(from), "{from}");
+        SMALL.replacen(from, to, 1)
+    };
+    assert_eq!(
+        field_of(&r("path = \"turn.roll\"", "path = \"turn.rol\"")),
+        "axes[0].path"
+    );
+    assert_eq!(
+        field_of(&r("path = \"turn.roll\"", "path = \"params.mass.mx\"")),
+        "axes[0].path"
+    );
+    assert_eq!(
+        field_of(&r("values = [0.8, 1.0]", "range = [1.0, 0.8]\nsteps = 3")),
+        "axes[1].range"
+    );
+    assert_eq!(
+        field_of(&r("values = [0.8, 1.0]", "range = [0.8, 1.0]\nsteps = 0")),
+        "axes[1].steps"
+    );
+    assert_eq!(
+        field_of(&r("kind = \"grid\"", "kind = \"random\"\nsamples = 10")),
+        "design.seed"
+    );
+    assert_eq!(
+        field_of(&r(
+            "kind = \"lqr\"",
+            "kind = \"mpc\"\nsettings = \"no/such/mpc.toml\""
+        )),
+        "controllers[2].settings"
+    );
+    assert_eq!(
+        field_of(&r("caps = [70.0, 200.0]", "caps = [-70.0]")),
+        "controllers[1].caps"
+    );
+    assert_eq!(
+        field_of(&r("y = \"road.friction\"", "y = \"turn.speed\"")),
+        "maps[0].y"
+    );
+    assert_eq!(
+        field_of(&r("plants = [\"s3\"]", "plants = [\"s1\"]")),
+        "plants"
+    );
+    // A value outside the scenario's rules names the case and the field.
+    let e = field_of(&r("values = [0.8, 1.0]", "values = [0.8, -1.0]"));
+    assert!(e.starts_with("case"), "{e}");
+    // Unknown keys, with the line.
+    let e = field_of(&r("[design]", "[design]\nshuffle = true"));
+    assert!(e.contains("parse") && e.contains("shuffle"), "{e}");
+    let e = field_of(&r("kind = \"rider\"", "kind = \"rider\"\ngain = 2.0"));
+    assert!(e.contains("parse") && e.contains("gain"), "{e}");
+    let e = field_of(&r("name = \"small\"", "name = \"small\"\nseed = 3"));
+    assert!(e.contains("parse") && e.contains("seed"), "{e}");
+}
+
+#[test]
+fn random_designs_repeat_with_their_seed_and_latin_fills_every_stratum() {
+    let text = SMALL
+        .replace(
+            "values = [-0.5235987755982988, -0.6981317007977318]",
+            "range = [-0.7, -0.5]",
+        )
+        .replace(
+            "values = [0.8, 1.0]",
+            "distribution = \"normal\"\nmean = 1.0\nsd = 0.05\nrange = [0.9, 1.1]",
+        )
+        .replace(
+            "kind = \"grid\"",
+            "kind = \"random\"\nsamples = 25\nseed = 11\nlatin = true",
+        );
+    let a = Campaign::from_toml_str(&text, "r.toml", None).unwrap();
+    let b = Campaign::from_toml_str(&text, "r.toml", None).unwrap();
+    assert_eq!(a.cases, b.cases);
+    let c =
+        Campaign::from_toml_str(&text.replace("seed = 11", "seed = 12"), "r.toml", None).unwrap();
+    assert_ne!(a.cases, c.cases);
+    let mut strata: Vec<usize> = a
+        .cases
+        .iter()
+        .map(|x| ((x[0] + 0.7) / 0.2 * 25.0) as usize)
+        .collect();
+    strata.sort();
+    assert_eq!(strata, (0..25).collect::<Vec<_>>());
+    assert!(a.cases.iter().all(|x| (0.9..=1.1).contains(&x[1])));
+    let mean = a.cases.iter().map(|x| x[1]).sum::<f64>() / 25.0;
+    assert!((mean - 1.0).abs() < 0.03, "{mean}");
+}
+
+#[test]
+fn axes_change_what_they_name() {
+    let s = Scenario::reference();
+    let p = Params::default();
+    let (s2, p2) = apply(
+        &s,
+        &p,
+        &[
+            ("brake.peak", 800.0),
+            ("brake.ramp", 0.5),
+            ("road.friction", 0.9),
+            ("params.mass.mr", 200.0),
+        ],
+    )
+    .unwrap();
+    assert_eq!(s2.brake.torques, vec![0.0, -800.0, 0.0]);
+    // Start of braking 5 s, peak now at 5.5 s, the release 0.5 s later as before.
+    assert_eq!(s2.brake.times, vec![5.0, 5.5, 6.0]);
+    assert!((p2.magic_formula.dx - 0.9 * p.magic_formula.dx).abs() < 1e-15);
+    assert!((p2.magic_formula.dy - 0.9 * p.magic_formula.dy).abs() < 1e-15);
+    assert_eq!(p2.mass.mr, 200.0);
+    let (s3, _) = apply(&s, &p, &[("turn.speed", 30.0), ("rider.k_phi", 70.0)]).unwrap();
+    assert_eq!((s3.turn.speed, s3.rider.k_phi), (30.0, 70.0));
+    assert!(
+        apply(&s, &p, &[("params.mass.mr", -1.0)])
+            .unwrap_err()
+            .contains("mr")
+    );
+    assert!(
+        apply(&s, &p, &[("name", 1.0)])
+            .unwrap_err()
+            .contains("not a number")
+    );
+}
+
+/// A controller of this test: never more than 50 N m of brake.
+struct Cap50;
+
+impl Controller for Cap50 {
+    fn name(&self) -> &str {
+        "cap50"
+    }
+    fn reset(&mut self, _ctx: &LoopContext<'_>) -> Result<(), ControllerError> {
+        Ok(())
+    }
+    fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError> {
+        Ok(Command::brake(obs.brake_demand.max(-50.0)))
+    }
+}
+
+#[test]
+fn any_controller_runs_in_a_campaign_case() {
+    let mut c = small();
+    c.controllers.push((
+        "cap50".into(),
+        CampaignController::Custom(Arc::new(|| Box::new(Cap50))),
+    ));
+    let rows = run_case(&c, 1).unwrap();
+    assert_eq!(rows.len(), 5);
+    let mine = rows.iter().find(|r| r.controller == "cap50").unwrap();
+    assert!(
+        mine.held() && mine.brake_impulse_ratio.unwrap() < 0.2,
+        "{mine:?}"
+    );
+    assert_eq!(mine.plant, format!("{:?}", ModelKind::S3));
+    assert!(run_case(&c, 9).is_err());
+}
