@@ -292,6 +292,17 @@ fn run(cli: Cli) -> Result<()> {
             let kind: ModelKind = model.parse()?;
             let p = load_params(&params)?;
             let x = parse_state(&state, kind, &p)?;
+            if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
+                bail!("--t-end ({t_end}) and --dt ({dt}) must be finite and positive (s)");
+            }
+            let samples = (t_end / dt).floor() + 1.0;
+            if samples > MAX_SAMPLES {
+                bail!(
+                    "--t-end {t_end} s at --dt {dt} s would write {samples:.0} samples, more than \
+                     {MAX_SAMPLES:.0}: raise --dt or shorten --t-end"
+                );
+            }
+            writable_file(&out)?;
             let settings = Settings {
                 integrator: match integrator {
                     IntegratorArg::Dopri5 => Integrator::Dopri5 {
@@ -356,6 +367,7 @@ fn run(cli: Cli) -> Result<()> {
             shapes_at,
             out,
         } => {
+            writable_dir(&out)?;
             let kind: ModelKind = model.parse()?;
             let p = load_params(&params)?;
             let vs = modes::parse_speeds(&speeds).map_err(anyhow::Error::msg)?;
@@ -383,6 +395,7 @@ fn run(cli: Cli) -> Result<()> {
             plant,
             out,
         } => {
+            writable_dir(&out)?;
             let scn = match &scenario {
                 Some(f) => Scenario::load(f)?,
                 None => Scenario::reference(),
@@ -449,6 +462,7 @@ fn run(cli: Cli) -> Result<()> {
             models,
             out,
         } => {
+            writable_dir(&out)?;
             let mut scn = match &scenario {
                 Some(f) => Scenario::load(f)?,
                 None => Scenario::reference(),
@@ -480,6 +494,33 @@ fn fixed<const N: usize>(what: &'static str, v: &[f64]) -> Result<SVector<f64, N
         .into());
     }
     Ok(SVector::<f64, N>::from_column_slice(v))
+}
+
+/// The most samples `simulate` writes (about 2 GB of CSV for S).
+const MAX_SAMPLES: f64 = 1e7;
+
+/// Fail before any computation if `path` cannot be written (its directory is made).
+fn writable_file(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("cannot write --out {}: {e}", path.display()))?;
+    }
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .open(path)
+        .map_err(|e| anyhow::anyhow!("cannot write --out {}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// Fail before any computation if files cannot be written into the directory `dir`.
+fn writable_dir(dir: &Path) -> Result<()> {
+    let probe = dir.join(".motodyn-write-probe");
+    std::fs::create_dir_all(dir)
+        .and_then(|()| std::fs::write(&probe, b""))
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| anyhow::anyhow!("cannot write into --out {}: {e}", dir.display()))
 }
 
 fn sim13<M: Model<NX, NU>>(

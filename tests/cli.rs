@@ -377,3 +377,138 @@ fn mpc_runs_the_study_on_one_plant() {
     assert!(!ok && err.contains("--plant must be s3 or s"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn simulate_refuses_huge_outputs_and_unwritable_paths_before_computing() {
+    let (ok, _, err) = motodyn(&[
+        "simulate",
+        "--model",
+        "s",
+        "--state",
+        "straight:30",
+        "--t-end",
+        "1e6",
+        "--dt",
+        "1e-3",
+        "--out",
+        "/tmp/never.csv",
+    ]);
+    assert!(!ok && err.contains("1000000001 samples"), "{err}");
+    let dir = std::env::temp_dir().join(format!("motodyn-cli-unwritable-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let under = file.join("out.csv");
+    let t = std::time::Instant::now();
+    let (ok, _, err) = motodyn(&[
+        "simulate",
+        "--model",
+        "s",
+        "--state",
+        "straight:30",
+        "--t-end",
+        "100",
+        "--out",
+        under.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("cannot write --out"), "{err}");
+    assert_eq!(err.matches("cannot write").count(), 1, "said once: {err}");
+    // 100 s of S would take seconds; refused at once.
+    assert!(t.elapsed().as_secs_f64() < 5.0);
+    let (ok, _, err) = motodyn(&["lowside", "--out", file.join("d").to_str().unwrap()]);
+    assert!(!ok && err.contains("cannot write into --out"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn campaign_runs_resumes_and_refuses_bad_files() {
+    let dir = std::env::temp_dir().join(format!("motodyn-cli-campaign-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("c.toml");
+    let text = r#"
+name = "tiny"
+scenario = "lowside"
+plants = ["s3"]
+[[controllers]]
+kind = "rider"
+[[controllers]]
+kind = "fixed_cap"
+caps = [70.0]
+[[axes]]
+path = "turn.speed"
+values = [35.0, 40.0]
+[[axes]]
+path = "brake.peak"
+values = [400.0, 500.0]
+[design]
+kind = "grid"
+[[maps]]
+x = "turn.speed"
+y = "brake.peak"
+"#;
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let args = [
+        "campaign",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (ok, stdout, err) = motodyn(&args);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("4 cases x 1 plants x 2 controllers = 8 runs"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["controllers"][0]["falls"], 4, "{json}");
+    // The 70 N m cap holds at 40 m/s (cases 2, 3) but not at 35 m/s.
+    assert_eq!(json["controllers"][1]["falls_prevented"], 2, "{json}");
+    assert_eq!(
+        json["pairs"][0]["b_holds_a_not"],
+        serde_json::json!([2, 3]),
+        "{json}"
+    );
+    assert!(
+        out.join("maps/s3_rider_turn_speed_brake_peak_outcome.png")
+            .exists()
+    );
+    // Again, without --resume, into the same directory: it starts over; with
+    // --resume it runs nothing again.
+    let log = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    let mut resume = args.to_vec();
+    resume.push("--resume");
+    let (ok, _, err) = motodyn(&resume);
+    assert!(ok, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.jsonl")).unwrap(),
+        log
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        9
+    );
+    // A changed campaign file is refused on resume.
+    std::fs::write(&file, text.replace("400.0", "450.0")).unwrap();
+    let (ok, _, err) = motodyn(&resume);
+    assert!(!ok && err.contains("changed"), "{err}");
+    // Bad axis: named.
+    std::fs::write(
+        &file,
+        text.replace("turn.speed\"\nvalues", "turn.sped\"\nvalues"),
+    )
+    .unwrap();
+    let (ok, _, err) = motodyn(&args);
+    assert!(
+        !ok && err.contains("axes[0].path") && err.contains("turn.sped"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
