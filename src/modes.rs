@@ -196,14 +196,9 @@ pub fn report(s: &Sweep) -> String {
     out
 }
 
-/// Write `modes.json`, `modes.csv`, `report.txt` and the plots into `dir`; mode
-/// shapes at `shape_speeds` (the nearest sweep points).
-///
-/// # Errors
-/// A file cannot be written.
-pub fn write_outputs(s: &Sweep, dir: &Path, shape_speeds: &[f64]) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-    let mut written = Vec::new();
+/// The content of `modes.json`: per point the eigenvalues with their mode,
+/// track, frequency and damping ratio; the critical speeds.
+pub fn modes_json(s: &Sweep) -> serde_json::Value {
     let json = ModesJson {
         model: s.model,
         state_names: &s.state_names,
@@ -239,6 +234,18 @@ pub fn write_outputs(s: &Sweep, dir: &Path, shape_speeds: &[f64]) -> Result<Vec<
             })
             .collect(),
     };
+    serde_json::to_value(&json).expect("modes serialize")
+}
+
+/// Write `modes.json`, `modes.csv`, `report.txt` and the plots into `dir`; mode
+/// shapes at `shape_speeds` (the nearest sweep points).
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write_outputs(s: &Sweep, dir: &Path, shape_speeds: &[f64]) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let mut written = Vec::new();
+    let json = modes_json(s);
     let p = dir.join("modes.json");
     let text = serde_json::to_string_pretty(&json).expect("modes serialize");
     std::fs::write(&p, text + "\n").map_err(io_err(&p))?;

@@ -28,9 +28,11 @@
 //! What they do in the reference lowside (`cargo run --release --example
 //! mpc_lowside`, tests in `tests/closed_loop.rs`): the fixed gain keeps the bike up
 //! on plants S3 and S with brake ratios 0.224 and 0.220 (the fixed cap 0.26, the
-//! MPC 0.336 and 0.329), passing the front tyre's peak (13.9 deg of alpha_eq).
+//! MPC 0.399 and 0.386), passing the front tyre's peak (13.9 deg of alpha_eq).
 //! Designed every step it brakes 0.325 on plant S3 but falls on plant S at 7.33 s,
-//! after the braking, with the added torque saturated. The fixed gain is the one
+//! after the braking, with the added torque saturated at 30 N m. (Its weights
+//! come from `scenarios/mpc.toml`'s tolerances; its torque limit is the
+//! scenario's, 30 N m, not the MPC's 10.) The fixed gain is the one
 //! shipped as `lqr`: it is the one that holds on both plants.
 
 use crate::controller::{Command, Controller, ControllerError, LoopContext, Observation};

@@ -379,7 +379,12 @@ impl Controller for MpcController {
 
     fn reset(&mut self, ctx: &LoopContext<'_>) -> std::result::Result<(), ControllerError> {
         let (p, s, turn) = (ctx.params.clone(), ctx.scenario, ctx.turn());
-        let settings = self.settings.clone();
+        let mut settings = self.settings.clone();
+        if let Some(margin) = settings.bounds.alpha_eq_front_margin {
+            let at_trim = S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs();
+            let b = &mut settings.bounds;
+            b.alpha_eq_front_max = b.alpha_eq_front_max.max(at_trim + margin);
+        }
         self.inner = Some(match settings.mpc.prediction_model {
             ModelKind::S2 => Box::new(Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn))),
             ModelKind::S => Box::new(Mpc::new(settings, Prediction::new(S::new(p)?, s, turn))),

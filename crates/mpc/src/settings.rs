@@ -68,6 +68,12 @@ pub struct Bounds {
     pub tau_add_rate_max: f64,
     /// |alpha_eq front| soft limit (rad).
     pub alpha_eq_front_max: f64,
+    /// Headroom over the steady turn (rad), optional: the limit in a run is
+    /// `max(alpha_eq_front_max, |alpha_eq,f at the plant's trim| + margin)`, so
+    /// that a turn that already uses the front tyre near the limit (high roll, high
+    /// friction) is not held to a bound it breaks at rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_eq_front_margin: Option<f64>,
     /// Rear lambda soft lower limit (-).
     pub lambda_rear_min: f64,
     /// |phi - phi_t| soft limit (rad).
@@ -178,6 +184,9 @@ impl MpcSettings {
         }
         positive("bounds.tau_add_rate_max", b.tau_add_rate_max)?;
         positive("bounds.alpha_eq_front_max", b.alpha_eq_front_max)?;
+        if let Some(m) = b.alpha_eq_front_margin {
+            positive("bounds.alpha_eq_front_margin", m)?;
+        }
         positive("bounds.roll_band", b.roll_band)?;
         positive("bounds.slack_linear", b.slack_linear)?;
         positive("bounds.slack_quadratic", b.slack_quadratic)?;

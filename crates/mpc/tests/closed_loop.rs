@@ -65,7 +65,7 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
     assert_eq!(solved + q.fallbacks, q.statuses.values().sum::<usize>());
     assert_eq!(q.statuses.values().sum::<usize>(), 1000);
     // The controller never brakes harder than the rider, never drives, and keeps
-    // its steering torque within 30 N m.
+    // its steering torque within its bound.
     for x in &m.samples {
         assert!(
             x.trw_applied <= 1e-9 && x.trw_applied >= x.trw_demand - 1e-9,
@@ -81,10 +81,21 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
     assert_eq!(m.step_times.len(), 1000);
 }
 
+/// The MPC settings shipped before the envelope campaign retuned them (rear slip
+/// target -0.03, bound -0.05, |tau_add| <= 30 N m, no front-bound margin).
+fn settings_before_the_campaign() -> MpcSettings {
+    let mut m = MpcSettings::default();
+    m.bounds.lambda_rear_target = -0.03;
+    m.bounds.lambda_rear_min = -0.05;
+    m.bounds.tau_add_max = 30.0;
+    m.bounds.alpha_eq_front_margin = None;
+    m
+}
+
 /// Figures of the built-in controllers measured before the closed loop became
 /// generic over `Controller` (commit a1fe35f, `cargo run --release --example
 /// mpc_lowside`): (fall time, brake ratio 5-6.5 s, peak |phi| in deg). The
-/// refactor must not change them.
+/// refactor must not change them (the MPC with the settings of then).
 #[test]
 fn the_built_in_controllers_give_the_numbers_they_gave_before_the_trait() {
     let s = Scenario::reference();
@@ -121,14 +132,14 @@ fn the_built_in_controllers_give_the_numbers_they_gave_before_the_trait() {
         ),
         (
             ModelKind::S3,
-            ControllerKind::Mpc(MpcSettings::default()),
+            ControllerKind::Mpc(settings_before_the_campaign()),
             None,
             Some(0.33647302956160396),
             40.461392847701426,
         ),
         (
             ModelKind::S,
-            ControllerKind::Mpc(MpcSettings::default()),
+            ControllerKind::Mpc(settings_before_the_campaign()),
             None,
             Some(0.32860651465309454),
             40.52762530069431,
