@@ -68,7 +68,7 @@ impl PyParams {
     fn load(path: Option<PathBuf>) -> PyResult<Self> {
         let inner = match path {
             Some(p) => Params::load(p).map_err(bad)?,
-            None => Params::default(),
+            None => default_params().clone(),
         };
         Ok(Self { inner })
     }
@@ -94,8 +94,15 @@ impl PyParams {
     }
 }
 
+/// The default parameter set, parsed once (parsing it costs more than a
+/// right-hand side).
+fn default_params() -> &'static Params {
+    static DEFAULT: std::sync::OnceLock<Params> = std::sync::OnceLock::new();
+    DEFAULT.get_or_init(Params::default)
+}
+
 fn params_of(p: Option<PyRef<'_, PyParams>>) -> Params {
-    p.map_or_else(Params::default, |p| p.inner.clone())
+    p.map_or_else(|| default_params().clone(), |p| p.inner.clone())
 }
 
 /// `dx/dt = f(x, u)` of a model: "s", "s3", "s2" (13 states, inputs [tau, Trw]),

@@ -251,3 +251,16 @@ def test_a_campaign_on_dask_writes_the_clis_results(tmp_path):
                 assert rb[key] == "", key
             else:
                 assert abs(float(ra[key]) - float(rb[key])) <= 1e-12, (key, ra[key], rb[key])
+
+
+def test_the_design_lqr_tutorial_runs_and_keeps_the_bike_up(tmp_path):
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "python" / "examples" / "design_lqr.py"), "--out", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    ).stdout
+    assert "Python LQR    fall none" in out and "built-in MPC  fall none" in out, out
+    assert "spectral radius 0.99" in out, out
+    assert (tmp_path / "design_lqr.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The whole test suite, Rust and Python: cargo test on the workspace (release
+# profile), then the Python package built by maturin into a virtual environment
+# (.venv, made here if absent) and its pytest suite. Needs the Rust toolchain,
+# Python 3.9+ with venv and pip, and the package index for numpy, pytest, dask,
+# distributed, maturin, scipy and matplotlib.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo test --workspace --release
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+fi
+. .venv/bin/activate
+python -m pip install -q --upgrade pip
+python -m pip install -q -r python/requirements-test.txt
+python -m pip install -q --no-build-isolation ./python
+# pytest runs outside the checkout so that `import motodyn` is the installed package.
+(cd python && python -m pytest -q -p no:cacheprovider tests)
