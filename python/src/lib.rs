@@ -598,21 +598,7 @@ fn run_case<'py>(py: Python<'py>, path: PathBuf, index: usize) -> PyResult<Bound
 fn write_results_csv(path: PathBuf, rows: &Bound<'_, PyAny>, out: PathBuf) -> PyResult<()> {
     let c = campaign(path)?;
     let mut rows: Vec<Row> = from_py(rows, "rows")?;
-    let order = |r: &Row| {
-        let p = c
-            .file
-            .plants
-            .iter()
-            .position(|k| format!("{k:?}") == r.plant)
-            .unwrap_or(usize::MAX);
-        let k = c
-            .controllers
-            .iter()
-            .position(|(l, _)| *l == r.controller)
-            .unwrap_or(usize::MAX);
-        (r.case, p, k)
-    };
-    rows.sort_by_key(order);
+    motodyn_core::campaign::runner::sort_rows(&c, &mut rows);
     motodyn_core::campaign::report::write_csv(&c, &rows, &out).map_err(failed)
 }
 

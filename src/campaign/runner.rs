@@ -431,20 +431,20 @@ pub fn run(c: &Campaign, out: &Path, opts: Options) -> Result<Vec<Row>> {
     for r in fresh {
         rows.push(r?);
     }
-    let order = |r: &Row| {
+    sort_rows(c, &mut rows);
+    Ok(rows)
+}
+
+/// Put rows in the campaign's order: by case, then plant, then controller as the
+/// file lists them (the order of `results.csv`).
+pub fn sort_rows(c: &Campaign, rows: &mut [Row]) {
+    rows.sort_by_key(|r| {
         let p = c
             .file
             .plants
             .iter()
-            .position(|k| format!("{k:?}") == r.plant)
-            .unwrap_or(usize::MAX);
-        let k = c
-            .controllers
-            .iter()
-            .position(|(l, _)| *l == r.controller)
-            .unwrap_or(usize::MAX);
-        (r.case, p, k)
-    };
-    rows.sort_by_key(order);
-    Ok(rows)
+            .position(|k| format!("{k:?}") == r.plant);
+        let k = c.controllers.iter().position(|(l, _)| *l == r.controller);
+        (r.case, p.unwrap_or(usize::MAX), k.unwrap_or(usize::MAX))
+    });
 }
