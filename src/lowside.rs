@@ -59,6 +59,8 @@ pub struct RunSummary {
     pub min_thrd_radps: f64,
     /// Largest |delta| (rad).
     pub max_abs_delta_rad: f64,
+    /// Wall time of the trim and the simulation (s), without output writing.
+    pub compute_s: f64,
 }
 
 /// One model's run.
@@ -155,6 +157,7 @@ fn no_s1() -> Error {
 }
 
 fn run_bike<B: Bike>(scenario: &Scenario, kind: ModelKind, bike: &B) -> Result<ModelRun> {
+    let start = std::time::Instant::now();
     let o = TrimOptions::default();
     let trim = steady_turn(bike, scenario.turn.speed, scenario.turn.roll, &o)?;
     let law = scenario.law(trim.reference());
@@ -168,7 +171,10 @@ fn run_bike<B: Bike>(scenario: &Scenario, kind: ModelKind, bike: &B) -> Result<M
         });
     }
     let traj = simulate(bike, &trim.x, [0.0; 3], &law, &settings)?;
-    Ok(finish(scenario, kind, bike, trim, &law, traj))
+    let compute_s = start.elapsed().as_secs_f64();
+    let mut run = finish(scenario, kind, bike, trim, &law, traj);
+    run.summary.compute_s = compute_s;
+    Ok(run)
 }
 
 fn finish<B: Bike>(
@@ -232,6 +238,7 @@ fn finish<B: Bike>(
         min_xr_n: fold(f64::min, f64::INFINITY, &|x| x[XR]),
         min_thrd_radps: fold(f64::min, f64::INFINITY, &|x| x[THRD]),
         max_abs_delta_rad: fold(f64::max, 0.0, &|x| x[DELTA].abs()),
+        compute_s: 0.0,
     };
     ModelRun {
         kind,

@@ -78,6 +78,8 @@ pub struct RunSummary {
     pub fallbacks: Option<usize>,
     /// Commands the loop clamped to its rules (brake, |tau_add|, its rate).
     pub clamps: Clamps,
+    /// Wall time of the trim and the closed loop (s), without output writing.
+    pub compute_s: f64,
 }
 
 fn spread(v: &[f64], scale: f64) -> Option<Spread> {
@@ -126,6 +128,7 @@ pub fn summarize(
         qp_status_counts: q.map(|q| q.statuses.clone()),
         fallbacks: q.map(|q| q.fallbacks),
         clamps: r.clamps,
+        compute_s: r.compute_s,
     }
 }
 

@@ -11,7 +11,7 @@ use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext,
 use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::settings::MpcSettings;
 
-const FIELDS: [&str; 16] = [
+const FIELDS: [&str; 17] = [
     "plant",
     "controller",
     "prediction_model",
@@ -28,6 +28,7 @@ const FIELDS: [&str; 16] = [
     "qp_status_counts",
     "fallbacks",
     "clamps",
+    "compute_s",
 ];
 
 fn check_fields(v: &serde_json::Value) {
@@ -45,6 +46,7 @@ fn check_fields(v: &serde_json::Value) {
         assert!(v[f].as_f64().unwrap().is_finite(), "{f}: {v}");
     }
     assert!(v["x1_end_mps"].as_f64().unwrap() > 20.0, "{v}");
+    assert!(v["compute_s"].as_f64().unwrap() > 0.0, "{v}");
     assert!(v["brake_impulse_ratio"].is_number(), "{v}");
     for q in ["median", "p99", "max"] {
         assert!(v["step_ms"][q].as_f64().unwrap() >= 0.0, "{v}");

@@ -158,9 +158,11 @@ fn outputs_are_written_and_valid() {
         "min_xr_n",
         "min_thrd_radps",
         "max_abs_delta_rad",
+        "compute_s",
     ] {
         assert!(runs[0][key].is_number(), "{key}");
     }
+    assert!(runs[0]["compute_s"].as_f64().unwrap() > 0.0);
     for key in [
         "delta_rad",
         "y1_mps",

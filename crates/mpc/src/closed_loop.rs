@@ -138,6 +138,8 @@ pub struct ClosedLoopRun {
     pub solver: Option<SolverStats>,
     /// Commands the loop clamped.
     pub clamps: Clamps,
+    /// Wall time of the trim and the closed loop (s), without output writing.
+    pub compute_s: f64,
 }
 
 /// Run `controller` on `plant` in `scenario` (its `models` list is ignored: the
@@ -208,6 +210,7 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
     params: &Params,
     controller: &mut C,
 ) -> Result<ClosedLoopRun> {
+    let started = Instant::now();
     let trim = steady_turn(
         plant,
         scenario.turn.speed,
@@ -357,6 +360,7 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         step_times,
         solver,
         clamps,
+        compute_s: started.elapsed().as_secs_f64(),
     })
 }
 
