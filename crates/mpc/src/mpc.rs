@@ -228,7 +228,8 @@ impl<B: Bike> Mpc<B> {
             weighted: mask(&[PHI, PSID]),
             x_scale: XA_SCALE.to_vec(),
             u_scale: V_SCALE.to_vec(),
-            tol: 1e-6,
+            tol: self.settings.solver.tol,
+            refine: self.settings.solver.iterative_refinement,
         }
     }
 

@@ -58,8 +58,11 @@ pub struct QpShape {
     pub x_scale: Vec<f64>,
     /// Typical size of each input.
     pub u_scale: Vec<f64>,
-    /// Clarabel's gap and feasibility tolerances.
+    /// Clarabel's gap and feasibility tolerances (its KKT-ratio tolerance is
+    /// `max(tol, 1e-6)`).
     pub tol: f64,
+    /// Iterative refinement of Clarabel's KKT solves (up to 2 passes).
+    pub refine: bool,
 }
 
 /// A soft constraint row on the state: `lo <= g x <= hi`, relaxed by a slack.
@@ -407,6 +410,8 @@ impl MpcQp {
             .tol_gap_abs(me.shape.tol)
             .tol_gap_rel(me.shape.tol)
             .tol_feas(me.shape.tol)
+            .tol_ktratio(me.shape.tol.max(1e-6))
+            .iterative_refinement_enable(me.shape.refine)
             .iterative_refinement_max_iter(2)
             .build()
             .map_err(|e| MpcError::Solver(format!("settings: {e}")))?;

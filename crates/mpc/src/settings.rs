@@ -22,6 +22,32 @@ pub struct MpcSettings {
     pub tolerances: Tolerances,
     /// Hard and soft bounds.
     pub bounds: Bounds,
+    /// The QP solver (optional section; these defaults if absent).
+    #[serde(default)]
+    pub solver: Solver,
+}
+
+/// Clarabel's settings for the MPC's QP.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Solver {
+    /// Gap and feasibility tolerances (the KKT-ratio tolerance is `max(tol, 1e-6)`).
+    pub tol: f64,
+    /// Iterative refinement of the KKT solves.
+    pub iterative_refinement: bool,
+}
+
+impl Default for Solver {
+    /// 1e-4 and no refinement: a solution is applied for one control period and
+    /// the next step solves again. Against 1e-6 with refinement they moved the
+    /// reference lowside's brake ratio by < 0.001 and made the step ~35 % faster
+    /// (`cargo bench -p motodyn-mpc`).
+    fn default() -> Self {
+        Self {
+            tol: 1e-4,
+            iterative_refinement: false,
+        }
+    }
 }
 
 /// Control rate, horizon, prediction model.
@@ -184,6 +210,10 @@ impl MpcSettings {
         }
         positive("bounds.tau_add_rate_max", b.tau_add_rate_max)?;
         positive("bounds.alpha_eq_front_max", b.alpha_eq_front_max)?;
+        let t = self.solver.tol;
+        if !(t.is_finite() && t > 0.0 && t <= 1e-2) {
+            return Err(bad("solver.tol", t, "must be within (0, 1e-2]"));
+        }
         if let Some(m) = b.alpha_eq_front_margin {
             positive("bounds.alpha_eq_front_margin", m)?;
         }

@@ -82,13 +82,17 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
 }
 
 /// The MPC settings shipped before the envelope campaign retuned them (rear slip
-/// target -0.03, bound -0.05, |tau_add| <= 30 N m, no front-bound margin).
+/// target -0.03, bound -0.05, |tau_add| <= 30 N m, no front-bound margin) and
+/// before the QP tolerance went from 1e-6 with iterative refinement to 1e-4
+/// without.
 fn settings_before_the_campaign() -> MpcSettings {
     let mut m = MpcSettings::default();
     m.bounds.lambda_rear_target = -0.03;
     m.bounds.lambda_rear_min = -0.05;
     m.bounds.tau_add_max = 30.0;
     m.bounds.alpha_eq_front_margin = None;
+    m.solver.tol = 1e-6;
+    m.solver.iterative_refinement = true;
     m
 }
 

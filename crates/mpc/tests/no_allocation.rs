@@ -51,6 +51,7 @@ fn bare_resolve() -> usize {
         x_scale: vec![1.0, 1.0],
         u_scale: vec![1.0],
         tol: 1e-8,
+        refine: true,
     };
     let d = QpData {
         ad: DMatrix::from_row_slice(2, 2, &[1.0, 0.1, -0.05, 0.98]),

@@ -28,6 +28,7 @@ fn shape(n: usize, n_soft: usize, tol: f64) -> QpShape {
         x_scale: vec![1.0, 1.0],
         u_scale: vec![1.0],
         tol,
+        refine: true,
     }
 }
 
