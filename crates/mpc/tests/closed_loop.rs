@@ -337,3 +337,55 @@ fn lqr_runs_ten_seconds_on_s3_and_s() {
     assert_eq!(r.fall_time, None);
     assert!(ratio > fixed + 0.05, "{ratio} vs fixed {fixed}");
 }
+
+#[test]
+fn bad_controller_files_name_the_field() {
+    let text = motodyn_mpc::settings::MPC_TOML;
+    let e = MpcSettings::from_toml_str(&text.replace("horizon = 10", "horizn = 10"), "c.toml")
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("horizn") && e.to_string().contains("c.toml"),
+        "{e}"
+    );
+    for (from, to, field) in [
+        ("rate_hz = 100.0", "rate_hz = -1.0", "mpc.rate_hz"),
+        ("horizon = 10", "horizon = 0", "mpc.horizon"),
+        (
+            "roll = 0.017453292519943295",
+            "roll = 0.0",
+            "tolerances.roll",
+        ),
+        (
+            "tau_add_max = 10.0",
+            "tau_add_max = -3.0",
+            "bounds.tau_add_max",
+        ),
+        (
+            "lambda_rear_min = -0.15",
+            "lambda_rear_min = 0.05",
+            "bounds.lambda_rear_min",
+        ),
+        (
+            "alpha_eq_front_margin = 0.05235987755982988",
+            "alpha_eq_front_margin = -0.01",
+            "bounds.alpha_eq_front_margin",
+        ),
+        ("tol = 1e-4", "tol = 0.5", "solver.tol"),
+        (
+            r#"prediction_model = "s3""#,
+            r#"prediction_model = "s1""#,
+            "mpc.prediction_model",
+        ),
+    ] {
+        assert!(text.contains(from), "{from}");
+        match MpcSettings::from_toml_str(&text.replacen(from, to, 1), "c.toml") {
+            Err(MpcError::InvalidSetting { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{to}: {other:?}"),
+        }
+    }
+    let d = MpcSettings::default();
+    assert_eq!(
+        MpcSettings::from_toml_str(&d.to_toml_string(), "x").unwrap(),
+        d
+    );
+}
