@@ -8,6 +8,7 @@
 //!   brake, steering lock, the run, its summary, CSV and plots;
 //! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots;
 //! - [`mpc`]: the controller study (rider, fixed cap, MPC, LQR on plants S3 and S);
+//! - [`sim`]: the settings of a constant-input simulation;
 //! - [`campaign`]: envelope campaigns over speed, roll, friction, braking, any
 //!   field: cases in parallel, `results.csv`, `summary.json`, maps.
 #![warn(missing_docs)]
@@ -17,5 +18,6 @@ pub mod error;
 pub mod lowside;
 pub mod modes;
 pub mod mpc;
+pub mod sim;
 
 pub use error::{Error, Result};

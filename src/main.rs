@@ -292,31 +292,13 @@ fn run(cli: Cli) -> Result<()> {
             let kind: ModelKind = model.parse()?;
             let p = load_params(&params)?;
             let x = parse_state(&state, kind, &p)?;
-            if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
-                bail!("--t-end ({t_end}) and --dt ({dt}) must be finite and positive (s)");
-            }
-            let samples = (t_end / dt).floor() + 1.0;
-            if samples > MAX_SAMPLES {
-                bail!(
-                    "--t-end {t_end} s at --dt {dt} s would write {samples:.0} samples, more than \
-                     {MAX_SAMPLES:.0}: raise --dt or shorten --t-end"
-                );
-            }
-            writable_file(&out)?;
-            let settings = Settings {
-                integrator: match integrator {
-                    IntegratorArg::Dopri5 => Integrator::Dopri5 {
-                        rtol: tol,
-                        atol: tol,
-                        h_max: 0.02,
-                    },
-                    IntegratorArg::Rk4 => Integrator::Rk4 { h: step },
-                },
-                t_end,
-                output_dt: dt,
-                fall_angle: Some(fall_deg.to_radians()),
-                ..Settings::default()
+            let integrator = match integrator {
+                IntegratorArg::Dopri5 => motodyn::sim::dopri5(tol),
+                IntegratorArg::Rk4 => Integrator::Rk4 { h: step },
             };
+            let settings = motodyn::sim::settings(integrator, t_end, dt, fall_deg)
+                .map_err(|e| anyhow::anyhow!("--t-end / --dt: {e}"))?;
+            writable_file(&out)?;
             let m = AnyModel::new(kind, p, x1)?;
             let u = [tau, trw];
             let summary = match &m {
@@ -495,9 +477,6 @@ fn fixed<const N: usize>(what: &'static str, v: &[f64]) -> Result<SVector<f64, N
     }
     Ok(SVector::<f64, N>::from_column_slice(v))
 }
-
-/// The most samples `simulate` writes (about 2 GB of CSV for S).
-const MAX_SAMPLES: f64 = 1e7;
 
 /// Fail before any computation if `path` cannot be written (its directory is made).
 fn writable_file(path: &Path) -> Result<()> {

@@ -12,7 +12,7 @@ use motodyn_model::models::SIGNAL_NAMES;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::{Clamps, ClosedLoopRun, run};
+use motodyn_mpc::closed_loop::{Clamps, ClosedLoopRun, run, run_with};
 use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::settings::MpcSettings;
 use serde::Serialize;
@@ -141,22 +141,64 @@ pub struct Entry {
     pub summary: RunSummary,
 }
 
+/// The constant caps of a search, run on a plant.
+#[derive(Debug, Clone)]
+pub struct CapSearch {
+    /// The largest cap that keeps the bike up (N m), with its run.
+    pub best: Option<(f64, ClosedLoopRun)>,
+    /// The smallest cap that falls (N m), with its run.
+    pub smallest_falling: Option<(f64, ClosedLoopRun)>,
+}
+
+/// Every cap of `caps` (N m) on `plant` with these parameters, as `motodyn mpc`
+/// and the campaigns' `best_cap` search them.
+///
+/// # Errors
+/// A run fails.
+pub fn search_caps(
+    scenario: &Scenario,
+    params: &motodyn_model::Params,
+    plant: ModelKind,
+    caps: &[f64],
+) -> motodyn_mpc::Result<CapSearch> {
+    let mut out = CapSearch {
+        best: None,
+        smallest_falling: None,
+    };
+    for &c in caps {
+        let r = run_with(
+            scenario,
+            params,
+            plant,
+            &mut ControllerKind::FixedCap(c).build(),
+        )?;
+        let slot = if r.fall_time.is_none() {
+            out.best
+                .as_ref()
+                .is_none_or(|(b, _)| *b < c)
+                .then_some(&mut out.best)
+        } else {
+            (out.smallest_falling.as_ref().is_none_or(|(b, _)| *b > c))
+                .then_some(&mut out.smallest_falling)
+        };
+        if let Some(slot) = slot {
+            *slot = Some((c, r));
+        }
+    }
+    Ok(out)
+}
+
 /// The largest constant cap (from `caps`, N m) with which `plant` does not fall, and
 /// its run; `None` if every cap falls.
 ///
 /// # Errors
 /// A run fails.
 pub fn best_cap(scenario: &Scenario, plant: ModelKind, caps: &[f64]) -> Result<Option<Entry>> {
-    let mut best: Option<Entry> = None;
-    for &c in caps {
-        let r =
-            run(scenario, plant, &mut ControllerKind::FixedCap(c).build()).map_err(Error::from)?;
-        if r.fall_time.is_none() && best.as_ref().is_none_or(|b| b.summary.cap_nm < Some(c)) {
-            let summary = summarize(&r, None, Some(c));
-            best = Some(Entry { run: r, summary });
-        }
-    }
-    Ok(best)
+    let found = search_caps(scenario, &scenario.load_params()?, plant, caps)?;
+    Ok(found.best.map(|(c, run)| Entry {
+        summary: summarize(&run, None, Some(c)),
+        run,
+    }))
 }
 
 /// Rider, best fixed cap, MPC (S3 prediction), MPC with S2 prediction and the LQR
@@ -203,7 +245,8 @@ pub fn study(
     Ok(out)
 }
 
-fn model_name(k: ModelKind) -> &'static str {
+/// The name of a model as the summaries write it ("S3").
+pub fn model_name(k: ModelKind) -> &'static str {
     match k {
         ModelKind::S => "S",
         ModelKind::S3 => "S3",

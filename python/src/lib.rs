@@ -10,7 +10,7 @@ use motodyn_core::campaign::runner::Row;
 use motodyn_linearize::trim::TurnTrim;
 use motodyn_model::models::AnyModel;
 use motodyn_model::scenario::Scenario;
-use motodyn_model::simulate::{ConstantInput, Integrator, Settings, simulate as sim};
+use motodyn_model::simulate::{ConstantInput, Settings, simulate as sim};
 use motodyn_model::{Model, ModelKind, Params};
 use motodyn_mpc::builtin::ControllerKind;
 use motodyn_mpc::closed_loop as cl;
@@ -269,28 +269,9 @@ fn simulate<'py>(
     tol: f64,
     fall_deg: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if !(t_end.is_finite() && t_end > 0.0 && dt.is_finite() && dt > 0.0) {
-        return Err(bad(format!(
-            "t_end ({t_end}) and dt ({dt}) must be finite and positive (s)"
-        )));
-    }
-    if t_end / dt + 1.0 > 1e7 {
-        return Err(bad(format!(
-            "t_end {t_end} s at dt {dt} s is more than 1e7 samples"
-        )));
-    }
     let m = AnyModel::new(kind(model)?, params_of(params), x1).map_err(bad)?;
-    let settings = Settings {
-        integrator: Integrator::Dopri5 {
-            rtol: tol,
-            atol: tol,
-            h_max: 0.02,
-        },
-        t_end,
-        output_dt: dt,
-        fall_angle: Some(fall_deg.to_radians()),
-        ..Settings::default()
-    };
+    let settings = motodyn_core::sim::settings(motodyn_core::sim::dopri5(tol), t_end, dt, fall_deg)
+        .map_err(bad)?;
     fn go<M: Model<N, U>, const N: usize, const U: usize>(
         m: &M,
         x: &[f64],
@@ -442,11 +423,7 @@ type Built = (
 );
 
 fn build_controller(c: &Bound<'_, PyAny>, settings: &MpcSettings) -> PyResult<Built> {
-    let pred = match settings.mpc.prediction_model {
-        ModelKind::S => "S",
-        ModelKind::S2 => "S2",
-        _ => "S3",
-    };
+    let pred = motodyn_core::mpc::model_name(settings.mpc.prediction_model);
     if let Ok(name) = c.extract::<String>() {
         return Ok(match name.as_str() {
             "rider" => (ControllerKind::Rider.build(), None, None),

@@ -182,22 +182,12 @@ fn run_controller(
             Ok((run_with(scenario, params, plant, &mut make())?, None))
         }
         CampaignController::BestCap(caps) => {
-            // As `motodyn mpc`: the largest cap that does not fall; if every cap
-            // falls, the smallest cap's run.
-            let mut best: Option<(ClosedLoopRun, f64)> = None;
-            let mut first: Option<ClosedLoopRun> = None;
-            for &c in caps {
-                let kind = motodyn_mpc::builtin::ControllerKind::FixedCap(c);
-                let r = run_with(scenario, params, plant, &mut kind.build())?;
-                if r.fall_time.is_none() {
-                    best = Some((r, c));
-                } else if first.is_none() {
-                    first = Some(r);
-                }
-            }
-            match (best, first) {
-                (Some((r, c)), _) => Ok((r, Some(c))),
-                (None, Some(r)) => Ok((r, None)),
+            // The largest cap that does not fall; if every cap falls, the
+            // smallest cap's run.
+            let found = crate::mpc::search_caps(scenario, params, plant, caps)?;
+            match (found.best, found.smallest_falling) {
+                (Some((c, r)), _) => Ok((r, Some(c))),
+                (None, Some((_, r))) => Ok((r, None)),
                 (None, None) => Err(MpcError::InvalidSetting {
                     field: "best_cap.caps",
                     value: f64::NAN,

@@ -320,15 +320,11 @@ pub fn status_name(s: SolverStatus) -> &'static str {
 /// An [`Mpc`] over any of the prediction models, behind one type.
 trait MpcStep {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision>;
-    fn qp_size(&self) -> Option<(usize, usize)>;
 }
 
 impl<B: Bike> MpcStep for Mpc<B> {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         Mpc::step(self, x, z, demand)
-    }
-    fn qp_size(&self) -> Option<(usize, usize)> {
-        Mpc::qp_size(self)
     }
 }
 
@@ -361,11 +357,6 @@ impl MpcController {
     /// The settings.
     pub fn settings(&self) -> &MpcSettings {
         &self.settings
-    }
-
-    /// The QP's size (variables, constraints), once built.
-    pub fn qp_size(&self) -> Option<(usize, usize)> {
-        self.inner.as_ref().and_then(|m| m.qp_size())
     }
 }
 
