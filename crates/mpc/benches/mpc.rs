@@ -1,5 +1,6 @@
 //! criterion: one MPC step (linearization of S3 with the rider by AD, exact
-//! discretization, QP update and Clarabel solve) at the default horizon. The states
+//! discretization, QP update and Clarabel solve) at the default horizon, on the
+//! sparse and the condensed QP; and the linearization and the discretization alone. The states
 //! are those of the closed-loop lowside from 4.5 to 7 s, on plant S3 and on plant
 //! S, taken in turn, so the QPs are the ones the controller meets while the rider
 //! brakes.
@@ -12,8 +13,10 @@ use motodyn_model::{Params, S3};
 use motodyn_mpc::builtin::ControllerKind;
 use motodyn_mpc::closed_loop::run;
 use motodyn_mpc::mpc::Mpc;
-use motodyn_mpc::prediction::Prediction;
+use motodyn_mpc::prediction::{NV, NXA, Prediction, discretize_fixed};
+use motodyn_mpc::qp::QpForm;
 use motodyn_mpc::settings::MpcSettings;
+use nalgebra::SVector;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -36,25 +39,47 @@ fn bench(c: &mut Criterion) {
             .collect();
         let bike = S3::new(Params::default()).unwrap();
         let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
-        let pred = Prediction::new(bike, &s, t.reference());
-        let mut mpc = Mpc::new(MpcSettings::default(), pred);
         let brake = s.brake_profile();
-        mpc.step(&window[0].x, window[0].z, brake.demand(window[0].t))
-            .unwrap();
-        let mut k = 0;
-        g.bench_function(
-            format!(
-                "one MPC step, S3 prediction, N = 10 x 0.04 s, plant {plant:?} lowside 4.5-7 s"
-            ),
-            |b| {
+        for form in [QpForm::Sparse, QpForm::Condensed] {
+            let pred = Prediction::new(bike.clone(), &s, t.reference());
+            let mut settings = MpcSettings::default();
+            settings.solver.form = form;
+            let mut mpc = Mpc::new(settings, pred);
+            mpc.step(&window[0].x, window[0].z, brake.demand(window[0].t))
+                .unwrap();
+            let mut k = 0;
+            g.bench_function(
+                format!("one MPC step, {form:?} QP, plant {plant:?} lowside 4.5-7 s"),
+                |b| {
+                    b.iter(|| {
+                        let x = &window[k % window.len()];
+                        k += 1;
+                        mpc.step(black_box(&x.x), x.z, black_box(brake.demand(x.t)))
+                            .unwrap()
+                    })
+                },
+            );
+        }
+        if plant == ModelKind::S {
+            // The parts of a step outside the QP, on the same states.
+            let pred = Prediction::new(bike.clone(), &s, t.reference());
+            let mut k = 0;
+            let v = SVector::<f64, NV>::new(-100.0, 1.0);
+            g.bench_function("linearize S3 with the rider (A, B by AD)", |b| {
                 b.iter(|| {
                     let x = &window[k % window.len()];
                     k += 1;
-                    mpc.step(black_box(&x.x), x.z, black_box(brake.demand(x.t)))
-                        .unwrap()
+                    let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < 13 { x.x[i] } else { x.z });
+                    pred.linearize(black_box(&xa), &v)
                 })
-            },
-        );
+            });
+            let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < 13 { window[0].x[i] } else { 0.0 });
+            let (f0, a, bm) = pred.linearize(&xa, &v);
+            let c = f0 - a * xa - bm * v;
+            g.bench_function("exact discretization (17 x 17 expm)", |b| {
+                b.iter(|| discretize_fixed(black_box(&a), &bm, &c, 0.04))
+            });
+        }
     }
     g.finish();
 }

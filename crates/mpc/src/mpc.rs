@@ -230,6 +230,7 @@ impl<B: Bike> Mpc<B> {
             u_scale: V_SCALE.to_vec(),
             tol: self.settings.solver.tol,
             refine: self.settings.solver.iterative_refinement,
+            form: self.settings.solver.form,
         }
     }
 

@@ -128,13 +128,13 @@ impl<B: Bike> Prediction<B> {
 }
 
 /// Directions of the linearization: states and inputs.
-pub(crate) const ND: usize = NXA + NV;
+pub const ND: usize = NXA + NV;
 /// Size of the augmented matrix of the exact discretization, `[[A, B, c], 0]`.
-pub(crate) const NAUG: usize = NXA + NV + 1;
+pub const NAUG: usize = NXA + NV + 1;
 
 /// Exact zero-order-hold discretization on fixed-size matrices (no heap):
 /// `exp([[A, B, c], [0, 0, 0]] h)`, as `motodyn_linearize::jacobian::discretize`.
-pub(crate) fn discretize_fixed(
+pub fn discretize_fixed(
     a: &SMatrix<f64, NXA, NXA>,
     b: &SMatrix<f64, NXA, NV>,
     c: &SVector<f64, NXA>,

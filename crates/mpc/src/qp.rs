@@ -1,24 +1,35 @@
-//! The MPC quadratic program in sparse form, built once and updated in place.
-//!
-//! Decision vector (scaled, `x = Sx x~`, `u = Su u~`), stage by stage:
-//! `z = [u_0, x_1, s_1, u_1, x_2, s_2, ..]`, with `n_soft` slacks per step.
+//! The MPC quadratic program, built once and updated in place, in one of two forms
+//! ([`QpForm`]) of the same problem.
 //!
 //! Cost: `sum_k (x_k - x_ref)' Q (x_k - x_ref) + sum_k sum_j w_j (g_j x_k - t_j)^2
 //! + sum_k (u_k - u_ref)' R (u_k - u_ref) + sum_k (u_k - u_{k-1})' Rd (u_k - u_{k-1})
 //! + sum_k (rho1 1's_k + rho2 s_k's_k)`, with `u_{-1}` the input applied last.
 //!
 //! Constraints, `A z + s = b` with Clarabel's cones:
-//! - equalities (zero cone): `x_{k+1} = Ad x_k + Bd u_k + cd`, `x_0` given;
+//! - the dynamics `x_{k+1} = Ad x_k + Bd u_k + cd`, `x_0` given;
 //! - inequalities (non-negative cone): `lo <= u_k <= hi`;
 //!   `|u_k - u_{k-1}| <= rate` for inputs with a finite rate limit;
 //!   soft rows `lo_j - s <= g_j x_k <= hi_j + s` (either side may be left out),
 //!   `s >= 0`.
 //!
+//! **Sparse form.** Decision vector (scaled, `x = Sx x~`, `u = Su u~`), stage by
+//! stage: `z = [u_0, x_1, s_1, u_1, x_2, s_2, ..]`, with `n_soft` slacks per step; the
+//! dynamics are equality rows (zero cone). The KKT system is banded by stage.
+//!
+//! **Condensed form** (the default). The states are eliminated:
+//! `x_k = Phi_k + sum_{l<k} Ad^(k-1-l) Bd u_l`, with `Phi_k` the free response from
+//! `x_0`; `z = [u_0 .. u_{N-1}, s_1 .. s_N]`. The input Hessian is dense
+//! (`N nu` square), each soft row of step `k` is dense in `u_0 .. u_{k-1}`, and there
+//! are no equality rows. For the lowside MPC (14 states, 2 inputs, 10 steps, 3 soft
+//! rows) that is 50 variables and 140 rows against 190 and 280, and Clarabel's LDL'
+//! factorization, which dominated the step, costs a fraction. Condensing itself is a
+//! few small dense products per step (`Ad^a Bd` for `a < N`, `G' W G`).
+//!
 //! Every row is divided by a scale (the state's for dynamics rows) so the KKT system
-//! is well conditioned. The sparsity is fixed when the solver is built: the `Ad`,
-//! `Bd` blocks and the soft-row gradients are dense, explicit zeros are kept, and each
-//! step only overwrites values (`update_P`, `update_q`, `update_A`, `update_b`): no
-//! allocation in the loop after setup, presolve off.
+//! is well conditioned. The sparsity is fixed when the solver is built (dense blocks,
+//! explicit zeros kept), and each step only overwrites values (`update_P`,
+//! `update_q`, `update_A`, `update_b`): no allocation in the loop after setup,
+//! presolve off.
 
 // The assembly loops index several parallel arrays (values, scales, bounds) by the
 // same state or input index: range loops are the clearest form here.
@@ -30,6 +41,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
 
 /// Sizes and scales: fixed for the life of a solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +75,20 @@ pub struct QpShape {
     pub tol: f64,
     /// Iterative refinement of Clarabel's KKT solves (up to 2 passes).
     pub refine: bool,
+    /// Sparse (states kept) or condensed (states eliminated).
+    pub form: QpForm,
+}
+
+/// How the QP is posed to Clarabel. Both are the same problem.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QpForm {
+    /// States and inputs as variables, the dynamics as equality rows.
+    Sparse,
+    /// The states eliminated through the dynamics: inputs and slacks only, the
+    /// soft rows of step `k` dense in `u_0 .. u_{k-1}`.
+    #[default]
+    Condensed,
 }
 
 /// A soft constraint row on the state: `lo <= g x <= hi`, relaxed by a slack.
@@ -225,26 +251,85 @@ struct Ix {
     nu: usize,
     n: usize,
     ns: usize,
+    form: QpForm,
 }
 
 impl Ix {
-    /// Stage-wise order `[u_0, x_1, s_1, u_1, x_2, s_2, ...]`: the KKT matrix is
-    /// then banded by stage before any reordering.
+    /// Sparse form, stage-wise order `[u_0, x_1, s_1, u_1, x_2, s_2, ...]`: the KKT
+    /// matrix is then banded by stage before any reordering.
     fn stage(&self) -> usize {
         self.nu + self.nx + self.ns
     }
+    /// Input u_k, k = 0..n-1. Condensed form: `[u_0, .., u_{n-1}, s_1, .., s_n]`.
     fn u(&self, k: usize, i: usize) -> usize {
-        k * self.stage() + i
+        match self.form {
+            QpForm::Sparse => k * self.stage() + i,
+            QpForm::Condensed => k * self.nu + i,
+        }
     }
-    /// State x_{k} for k = 1..=n.
+    /// State x_{k} for k = 1..=n (sparse form only).
     fn x(&self, k: usize, i: usize) -> usize {
+        debug_assert_eq!(self.form, QpForm::Sparse);
         (k - 1) * self.stage() + self.nu + i
     }
+    /// Slack j of step k = 1..=n.
     fn s(&self, k: usize, j: usize) -> usize {
-        (k - 1) * self.stage() + self.nu + self.nx + j
+        match self.form {
+            QpForm::Sparse => (k - 1) * self.stage() + self.nu + self.nx + j,
+            QpForm::Condensed => self.n * self.nu + (k - 1) * self.ns + j,
+        }
     }
     fn len(&self) -> usize {
-        self.n * self.stage()
+        match self.form {
+            QpForm::Sparse => self.n * self.stage(),
+            QpForm::Condensed => self.n * (self.nu + self.ns),
+        }
+    }
+}
+
+/// Work buffers of the condensed form, allocated once. With `G_a = Ad^a Bd Su` (the
+/// response of the state `a + 1` steps after a unit scaled input) and the free
+/// response `Phi_k` (`x_k` with all inputs zero), `x_k = Phi_k + sum_{l<k} G_{k-1-l} u_l`.
+struct Condensing {
+    /// `[G_0, G_1, .., G_{n-1}]`: nx x (n nu).
+    g: DMatrix<f64>,
+    /// `W G`: nx x (n nu), with `W` the state-cost matrix.
+    wg: DMatrix<f64>,
+    /// `G' W G`: (n nu) x (n nu).
+    gwg: DMatrix<f64>,
+    /// `[Phi_1, .., Phi_n]`: nx x n.
+    phi: DMatrix<f64>,
+    /// `W Phi_k - omega` (columns), with `omega` the cost's linear term in `x`.
+    r: DMatrix<f64>,
+    /// `G' r`: (n nu) x n.
+    gr: DMatrix<f64>,
+    /// State-cost matrix `W = diag(q) + sum_o w_o g_o g_o'`.
+    w: DMatrix<f64>,
+    /// `omega = q x_ref + sum_o w_o t_o g_o`.
+    omega: DVector<f64>,
+    /// The condensed Hessian of the inputs (scaled), both triangles.
+    h: DMatrix<f64>,
+    /// Soft-row gradients through `G`: row j, column block a is `g_j G_a`.
+    sg: DMatrix<f64>,
+    /// Soft-row values of the free response: `g_j Phi_k`, ns x n.
+    sphi: DMatrix<f64>,
+}
+
+impl Condensing {
+    fn new(nx: usize, nu: usize, n: usize, ns: usize) -> Self {
+        Self {
+            g: DMatrix::zeros(nx, n * nu),
+            wg: DMatrix::zeros(nx, n * nu),
+            gwg: DMatrix::zeros(n * nu, n * nu),
+            phi: DMatrix::zeros(nx, n),
+            r: DMatrix::zeros(nx, n),
+            gr: DMatrix::zeros(n * nu, n),
+            w: DMatrix::zeros(nx, nx),
+            omega: DVector::zeros(nx),
+            h: DMatrix::zeros(n * nu, n * nu),
+            sg: DMatrix::zeros(ns, n * nu),
+            sphi: DMatrix::zeros(ns, n),
+        }
     }
 }
 
@@ -264,6 +349,7 @@ pub struct MpcQp {
     a_nz: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    condensing: Option<Condensing>,
     solution: QpSolution,
 }
 
@@ -275,6 +361,60 @@ impl std::fmt::Debug for MpcQp {
             .field("constraints", &self.m)
             .finish()
     }
+}
+
+/// Entries of the input-bound rows, the rate rows, the soft rows (their gradient
+/// over the decision vector given by `soft_cols(k, j)`) and the slack rows, from
+/// `row` on; returns the next row.
+fn inequality_entries(
+    shape: &QpShape,
+    ix: Ix,
+    ae: &mut Vec<(usize, usize)>,
+    mut row: usize,
+    soft_cols: impl Fn(usize, usize) -> Vec<usize>,
+) -> usize {
+    let (nu, n, ns) = (ix.nu, ix.n, ix.ns);
+    for k in 0..n {
+        for i in 0..nu {
+            ae.push((row, ix.u(k, i)));
+            ae.push((row + 1, ix.u(k, i)));
+            row += 2;
+        }
+    }
+    for k in 0..n {
+        for i in 0..nu {
+            if !shape.rate_limited[i] {
+                continue;
+            }
+            for sign_row in 0..2 {
+                ae.push((row + sign_row, ix.u(k, i)));
+                if k > 0 {
+                    ae.push((row + sign_row, ix.u(k - 1, i)));
+                }
+            }
+            row += 2;
+        }
+    }
+    for k in 1..=n {
+        for j in 0..ns {
+            let (lo, hi) = shape.soft_sides[j];
+            let cols = soft_cols(k, j);
+            for _side in (0..2).filter(|&side| if side == 0 { hi } else { lo }) {
+                for &c in &cols {
+                    ae.push((row, c));
+                }
+                ae.push((row, ix.s(k, j)));
+                row += 1;
+            }
+        }
+    }
+    for k in 1..=n {
+        for j in 0..ns {
+            ae.push((row, ix.s(k, j)));
+            row += 1;
+        }
+    }
+    row
 }
 
 impl MpcQp {
@@ -289,90 +429,84 @@ impl MpcQp {
             nu: shape.nu,
             n: shape.n,
             ns: shape.n_soft,
+            form: shape.form,
         };
         let (nx, nu, n, ns) = (ix.nx, ix.nu, ix.n, ix.ns);
-        // P pattern (upper triangle).
-        let mut pe = Vec::new();
-        for k in 0..n {
-            for i in 0..nu {
-                pe.push((ix.u(k, i), ix.u(k, i)));
-                if k + 1 < n {
-                    pe.push((ix.u(k, i), ix.u(k + 1, i)));
-                }
-            }
-        }
-        let xcost = cost_states(&shape);
-        for k in 1..=n {
-            for &j in &xcost {
-                for &i in xcost.iter().filter(|&&i| i <= j) {
-                    pe.push((ix.x(k, i), ix.x(k, j)));
-                }
-            }
-            for j in 0..ns {
-                pe.push((ix.s(k, j), ix.s(k, j)));
-            }
-        }
         let nvar = ix.len();
-        let p_pat = Pattern::new(nvar, nvar, pe);
-        // A pattern: rows in order dynamics, input bounds, rate bounds, soft, slack >= 0.
+        let mut pe = Vec::new();
         let mut ae = Vec::new();
-        let mut row = 0;
-        for k in 1..=n {
-            for i in 0..nx {
-                ae.push((row, ix.x(k, i)));
-                if k > 1 {
-                    for j in 0..nx {
-                        ae.push((row, ix.x(k - 1, j)));
+        let (n_eq, m) = match shape.form {
+            QpForm::Sparse => {
+                // P (upper triangle): inputs and their rate terms, cost states, slacks.
+                for k in 0..n {
+                    for i in 0..nu {
+                        pe.push((ix.u(k, i), ix.u(k, i)));
+                        if k + 1 < n {
+                            pe.push((ix.u(k, i), ix.u(k + 1, i)));
+                        }
                     }
                 }
-                for j in 0..nu {
-                    ae.push((row, ix.u(k - 1, j)));
-                }
-                row += 1;
-            }
-        }
-        let n_eq = row;
-        for k in 0..n {
-            for i in 0..nu {
-                ae.push((row, ix.u(k, i)));
-                ae.push((row + 1, ix.u(k, i)));
-                row += 2;
-            }
-        }
-        for k in 0..n {
-            for i in 0..nu {
-                if !shape.rate_limited[i] {
-                    continue;
-                }
-                for sign_row in 0..2 {
-                    ae.push((row + sign_row, ix.u(k, i)));
-                    if k > 0 {
-                        ae.push((row + sign_row, ix.u(k - 1, i)));
+                let xcost = cost_states(&shape);
+                for k in 1..=n {
+                    for &j in &xcost {
+                        for &i in xcost.iter().filter(|&&i| i <= j) {
+                            pe.push((ix.x(k, i), ix.x(k, j)));
+                        }
+                    }
+                    for j in 0..ns {
+                        pe.push((ix.s(k, j), ix.s(k, j)));
                     }
                 }
-                row += 2;
-            }
-        }
-        for k in 1..=n {
-            for j in 0..ns {
-                let (lo, hi) = shape.soft_sides[j];
-                for _side in (0..2).filter(|&side| if side == 0 { hi } else { lo }) {
-                    for i in (0..nx).filter(|&i| shape.soft_masks[j][i]) {
+                // A: dynamics, then the inequalities.
+                let mut row = 0;
+                for k in 1..=n {
+                    for i in 0..nx {
                         ae.push((row, ix.x(k, i)));
+                        if k > 1 {
+                            for j in 0..nx {
+                                ae.push((row, ix.x(k - 1, j)));
+                            }
+                        }
+                        for j in 0..nu {
+                            ae.push((row, ix.u(k - 1, j)));
+                        }
+                        row += 1;
                     }
-                    ae.push((row, ix.s(k, j)));
-                    row += 1;
                 }
+                let n_eq = row;
+                let masks = &shape.soft_masks;
+                let m = inequality_entries(&shape, ix, &mut ae, row, |k, j| {
+                    (0..nx)
+                        .filter(|&i| masks[j][i])
+                        .map(|i| ix.x(k, i))
+                        .collect()
+                });
+                (n_eq, m)
             }
-        }
-        for k in 1..=n {
-            for j in 0..ns {
-                ae.push((row, ix.s(k, j)));
-                row += 1;
+            QpForm::Condensed => {
+                // P: the whole input block (upper triangle, by columns), slacks.
+                for c in 0..n * nu {
+                    for r in 0..=c {
+                        pe.push((r, c));
+                    }
+                }
+                for k in 1..=n {
+                    for j in 0..ns {
+                        pe.push((ix.s(k, j), ix.s(k, j)));
+                    }
+                }
+                // A: inequalities only; a soft row of step k depends on u_0..u_{k-1}.
+                let m = inequality_entries(&shape, ix, &mut ae, 0, |k, _| {
+                    (0..k)
+                        .flat_map(|l| (0..nu).map(move |i| ix.u(l, i)))
+                        .collect()
+                });
+                (0, m)
             }
-        }
-        let m = row;
+        };
+        let p_pat = Pattern::new(nvar, nvar, pe);
         let a_pat = Pattern::new(m, nvar, ae);
+        let condensing = (shape.form == QpForm::Condensed).then(|| Condensing::new(nx, nu, n, ns));
         let mut me = Self {
             p_vals: vec![0.0; p_pat.entries.len()],
             p_nz: vec![0.0; p_pat.entries.len()],
@@ -380,6 +514,7 @@ impl MpcQp {
             a_nz: vec![0.0; a_pat.entries.len()],
             q: vec![0.0; nvar],
             b: vec![0.0; m],
+            condensing,
             solution: QpSolution {
                 status: SolverStatus::Unsolved,
                 iterations: 0,
@@ -398,10 +533,11 @@ impl MpcQp {
         me.fill(data);
         let p = me.p_pat.csc(&me.p_vals);
         let a = me.a_pat.csc(&me.a_vals);
-        let cones = [
-            SupportedConeT::ZeroConeT(n_eq),
-            SupportedConeT::NonnegativeConeT(m - n_eq),
-        ];
+        let mut cones = Vec::with_capacity(2);
+        if n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(n_eq));
+        }
+        cones.push(SupportedConeT::NonnegativeConeT(m - n_eq));
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
@@ -485,6 +621,12 @@ impl MpcQp {
         self.solver.as_ref().map(|s| s.solution.z.as_slice())
     }
 
+    /// The number of leading equality rows (the dynamics of the sparse form; none in
+    /// the condensed form).
+    pub fn equality_rows(&self) -> usize {
+        self.n_eq
+    }
+
     /// Number of variables and constraints.
     pub fn size(&self) -> (usize, usize) {
         (self.ix.len(), self.m)
@@ -524,11 +666,33 @@ impl MpcQp {
             for i in 0..ix.nu {
                 out.u[k][i] = sol.x[ix.u(k, i)] * su[i];
             }
-            for i in 0..ix.nx {
-                out.x[k][i] = sol.x[ix.x(k + 1, i)] * sx[i];
-            }
             for j in 0..ix.ns {
                 out.slack[k][j] = sol.x[ix.s(k + 1, j)];
+            }
+        }
+        match ix.form {
+            QpForm::Sparse => {
+                for k in 0..ix.n {
+                    for i in 0..ix.nx {
+                        out.x[k][i] = sol.x[ix.x(k + 1, i)] * sx[i];
+                    }
+                }
+            }
+            QpForm::Condensed => {
+                // The predicted states from the inputs, step by step.
+                for k in 0..ix.n {
+                    for i in 0..ix.nx {
+                        let mut v = data.cd[i];
+                        for j in 0..ix.nx {
+                            let prev = if k == 0 { data.x0[j] } else { out.x[k - 1][j] };
+                            v += data.ad[(i, j)] * prev;
+                        }
+                        for j in 0..ix.nu {
+                            v += data.bd[(i, j)] * out.u[k][j];
+                        }
+                        out.x[k][i] = v;
+                    }
+                }
             }
         }
         Ok(&self.solution)
@@ -536,29 +700,35 @@ impl MpcQp {
 
     /// Fill the value arrays (in pattern order), `q` and `b` from `data`.
     fn fill(&mut self, d: &QpData) {
+        self.q.iter_mut().for_each(|v| *v = 0.0);
+        let (a, row) = match self.ix.form {
+            QpForm::Sparse => self.fill_sparse(d),
+            QpForm::Condensed => self.fill_condensed(d),
+        };
+        self.fill_inequalities(d, a, row);
+    }
+
+    /// P, q and the dynamics rows of the sparse form; returns the cursors into
+    /// `a_vals` and the rows.
+    fn fill_sparse(&mut self, d: &QpData) -> (usize, usize) {
         let ix = self.ix;
         let (nx, nu, n, ns) = (ix.nx, ix.nu, ix.n, ix.ns);
-        let (sx, su) = (&self.shape.x_scale, &self.shape.u_scale);
-        self.q.iter_mut().for_each(|v| *v = 0.0);
         // --- P (upper triangle, pattern order) and q. The cost is 1/2 z'Pz + q'z,
         // so P carries twice the weights.
         let mut p = 0;
         for k in 0..n {
             for i in 0..nu {
-                let rd_next = if k + 1 < n { d.rd[i] } else { 0.0 };
-                self.p_vals[p] = 2.0 * (d.r[i] + d.rd[i] + rd_next) * su[i] * su[i];
+                let (diag, off, lin) = input_cost(d, self.shape.u_scale[i], n, k, i);
+                self.p_vals[p] = diag;
                 p += 1;
                 if k + 1 < n {
-                    self.p_vals[p] = -2.0 * d.rd[i] * su[i] * su[i];
+                    self.p_vals[p] = off;
                     p += 1;
                 }
-                let mut lin = -2.0 * d.r[i] * d.u_ref[i];
-                if k == 0 {
-                    lin -= 2.0 * d.rd[i] * d.u_prev[i];
-                }
-                self.q[ix.u(k, i)] = lin * su[i];
+                self.q[ix.u(k, i)] = lin;
             }
         }
+        let sx = &self.shape.x_scale;
         let xcost = cost_states(&self.shape);
         for k in 1..=n {
             for &j in &xcost {
@@ -588,7 +758,9 @@ impl MpcQp {
                 self.q[ix.s(k, j)] = d.rho1;
             }
         }
-        // --- A and b, rows divided by their scales.
+        debug_assert_eq!(p, self.p_vals.len());
+        // --- The dynamics rows, divided by the states' scales.
+        let su = &self.shape.u_scale;
         let mut a = 0;
         let mut row = 0;
         for k in 1..=n {
@@ -616,6 +788,173 @@ impl MpcQp {
                 row += 1;
             }
         }
+        (a, row)
+    }
+
+    /// P and q of the condensed form, and the soft rows' gradients through the
+    /// dynamics (kept in the work buffers for `fill_inequalities`).
+    fn fill_condensed(&mut self, d: &QpData) -> (usize, usize) {
+        let ix = self.ix;
+        let (nx, nu, n, ns) = (ix.nx, ix.nu, ix.n, ix.ns);
+        let Some(c) = self.condensing.as_mut() else {
+            unreachable!("the condensed form has its work buffers from setup");
+        };
+        // G_0 = Bd Su, G_{a+1} = Ad G_a. (Products by hand: nalgebra hands products
+        // of this size to matrixmultiply, which allocates its packing buffers.)
+        let ad = d.ad.as_slice();
+        let g = c.g.as_mut_slice();
+        for j in 0..nu {
+            let s = self.shape.u_scale[j];
+            for i in 0..nx {
+                g[j * nx + i] = d.bd[(i, j)] * s;
+            }
+        }
+        for a in 0..n - 1 {
+            let (done, rest) = g.split_at_mut((a + 1) * nu * nx);
+            mul_nn(&mut rest[..nu * nx], ad, &done[a * nu * nx..], nx, nx, nu);
+        }
+        // Phi_1 = Ad x0 + cd, Phi_{k+1} = Ad Phi_k + cd.
+        let phi = c.phi.as_mut_slice();
+        for k in 0..n {
+            let (done, rest) = phi.split_at_mut(k * nx);
+            let prev = if k == 0 {
+                d.x0.as_slice()
+            } else {
+                &done[(k - 1) * nx..]
+            };
+            mul_nn(&mut rest[..nx], ad, prev, nx, nx, 1);
+            for i in 0..nx {
+                rest[i] += d.cd[i];
+            }
+        }
+        // The state cost x'Wx - 2 omega'x, on the cost states and output masks as
+        // the sparse form takes them.
+        c.w.fill(0.0);
+        for i in 0..nx {
+            c.w[(i, i)] = d.q[i];
+            c.omega[i] = d.q[i] * d.x_ref[i];
+        }
+        for (o, mask) in d.outputs.iter().zip(&self.shape.output_masks) {
+            for i in (0..nx).filter(|&i| mask[i]) {
+                c.omega[i] += o.weight * o.target * o.g[i];
+                for j in (0..nx).filter(|&j| mask[j]) {
+                    c.w[(i, j)] += o.weight * o.g[i] * o.g[j];
+                }
+            }
+        }
+        let n_u = nu * n;
+        mul_nn(
+            c.wg.as_mut_slice(),
+            c.w.as_slice(),
+            c.g.as_slice(),
+            nx,
+            nx,
+            n_u,
+        );
+        mul_tn(
+            c.gwg.as_mut_slice(),
+            c.g.as_slice(),
+            c.wg.as_slice(),
+            nx,
+            n_u,
+            n_u,
+        );
+        mul_nn(
+            c.r.as_mut_slice(),
+            c.w.as_slice(),
+            c.phi.as_slice(),
+            nx,
+            nx,
+            n,
+        );
+        for k in 0..n {
+            for i in 0..nx {
+                c.r[(i, k)] -= c.omega[i];
+            }
+        }
+        mul_tn(
+            c.gr.as_mut_slice(),
+            c.g.as_slice(),
+            c.r.as_slice(),
+            nx,
+            n_u,
+            n,
+        );
+        // H(l1, l2) = 2 sum_{k > max(l1, l2)} G_{k-1-l1}' W G_{k-1-l2};
+        // q(l) = 2 sum_{k > l} G_{k-1-l}' (W Phi_k - omega).
+        for l2 in 0..n {
+            for l1 in 0..n {
+                for i2 in 0..nu {
+                    for i1 in 0..nu {
+                        let mut v = 0.0;
+                        for k in l1.max(l2) + 1..=n {
+                            v += c.gwg[((k - 1 - l1) * nu + i1, (k - 1 - l2) * nu + i2)];
+                        }
+                        c.h[(l1 * nu + i1, l2 * nu + i2)] = 2.0 * v;
+                    }
+                }
+            }
+            for i in 0..nu {
+                let mut v = 0.0;
+                for k in l2 + 1..=n {
+                    v += c.gr[((k - 1 - l2) * nu + i, k - 1)];
+                }
+                self.q[ix.u(l2, i)] = 2.0 * v;
+            }
+        }
+        // The input costs.
+        for k in 0..n {
+            for i in 0..nu {
+                let (diag, off, lin) = input_cost(d, self.shape.u_scale[i], n, k, i);
+                let a = ix.u(k, i);
+                c.h[(a, a)] += diag;
+                if k + 1 < n {
+                    let b = ix.u(k + 1, i);
+                    c.h[(a, b)] += off;
+                    c.h[(b, a)] += off;
+                }
+                self.q[a] += lin;
+            }
+        }
+        let mut p = 0;
+        for col in 0..n_u {
+            for row in 0..=col {
+                self.p_vals[p] = c.h[(row, col)];
+                p += 1;
+            }
+        }
+        for k in 1..=n {
+            for j in 0..ns {
+                self.p_vals[p] = 2.0 * d.rho2;
+                p += 1;
+                self.q[ix.s(k, j)] = d.rho1;
+            }
+        }
+        debug_assert_eq!(p, self.p_vals.len());
+        // The soft rows' gradients g_j G_a and free values g_j Phi_k (masked).
+        for (j, (sr, mask)) in d.soft.iter().zip(&self.shape.soft_masks).enumerate() {
+            for col in 0..n_u {
+                c.sg[(j, col)] = (0..nx)
+                    .filter(|&i| mask[i])
+                    .map(|i| sr.g[i] * c.g[(i, col)])
+                    .sum();
+            }
+            for k in 0..n {
+                c.sphi[(j, k)] = (0..nx)
+                    .filter(|&i| mask[i])
+                    .map(|i| sr.g[i] * c.phi[(i, k)])
+                    .sum();
+            }
+        }
+        (0, 0)
+    }
+
+    /// The inequality rows from `a` (cursor into `a_vals`) and `row` on: input
+    /// bounds, rates, soft rows, slacks.
+    fn fill_inequalities(&mut self, d: &QpData, mut a: usize, mut row: usize) {
+        let ix = self.ix;
+        let (nx, nu, n, ns) = (ix.nx, ix.nu, ix.n, ix.ns);
+        let (sx, su) = (&self.shape.x_scale, &self.shape.u_scale);
         for _k in 0..n {
             for i in 0..nu {
                 // u <= hi, -u <= -lo, in units of the input's scale.
@@ -654,12 +993,13 @@ impl MpcQp {
                 row += 2;
             }
         }
-        for _k in 1..=n {
-            for ((sr, mask), &(has_lo, has_hi)) in d
+        for k in 1..=n {
+            for (j, ((sr, mask), &(has_lo, has_hi))) in d
                 .soft
                 .iter()
                 .zip(&self.shape.soft_masks)
                 .zip(&self.shape.soft_sides)
+                .enumerate()
             {
                 let rs = 1.0 / sr.scale;
                 // g x - s <= hi;  -g x - s <= -lo.
@@ -667,13 +1007,27 @@ impl MpcQp {
                     if !present {
                         continue;
                     }
-                    for i in (0..nx).filter(|&i| mask[i]) {
-                        self.a_vals[a] = sign * sr.g[i] * sx[i] * rs;
-                        a += 1;
+                    match (ix.form, self.condensing.as_ref()) {
+                        (QpForm::Condensed, Some(c)) => {
+                            // x_k = Phi_k + sum_{l<k} G_{k-1-l} u_l.
+                            for l in 0..k {
+                                for i in 0..nu {
+                                    self.a_vals[a] = sign * c.sg[(j, (k - 1 - l) * nu + i)] * rs;
+                                    a += 1;
+                                }
+                            }
+                            self.b[row] = (bound - sign * c.sphi[(j, k - 1)]) * rs;
+                        }
+                        _ => {
+                            for i in (0..nx).filter(|&i| mask[i]) {
+                                self.a_vals[a] = sign * sr.g[i] * sx[i] * rs;
+                                a += 1;
+                            }
+                            self.b[row] = bound * rs;
+                        }
                     }
                     self.a_vals[a] = -1.0;
                     a += 1;
-                    self.b[row] = bound * rs;
                     row += 1;
                 }
             }
@@ -687,10 +1041,49 @@ impl MpcQp {
             }
         }
         debug_assert_eq!(a, self.a_vals.len());
-        debug_assert_eq!(p, self.p_vals.len());
         debug_assert_eq!(row, self.m);
-        let _ = self.n_eq;
     }
+}
+/// `out = a b` for column-major `a` (m x k) and `b` (k x n).
+fn mul_nn(out: &mut [f64], a: &[f64], b: &[f64], m: usize, k: usize, n: usize) {
+    for j in 0..n {
+        let o = &mut out[j * m..(j + 1) * m];
+        o.fill(0.0);
+        for l in 0..k {
+            let blj = b[j * k + l];
+            for (oi, ai) in o.iter_mut().zip(&a[l * m..(l + 1) * m]) {
+                *oi += ai * blj;
+            }
+        }
+    }
+}
+
+/// `out = a' b` for column-major `a` (k x m) and `b` (k x n).
+fn mul_tn(out: &mut [f64], a: &[f64], b: &[f64], k: usize, m: usize, n: usize) {
+    for j in 0..n {
+        let bj = &b[j * k..(j + 1) * k];
+        for i in 0..m {
+            out[j * m + i] = a[i * k..(i + 1) * k]
+                .iter()
+                .zip(bj)
+                .map(|(x, y)| x * y)
+                .sum();
+        }
+    }
+}
+
+/// The input costs of input `i` at step `k` (scaled by `su`): P's diagonal entry,
+/// its entry with step `k + 1`, and q's entry. The cost is `1/2 z'Pz + q'z`, so P
+/// carries twice the weights.
+fn input_cost(d: &QpData, su: f64, n: usize, k: usize, i: usize) -> (f64, f64, f64) {
+    let rd_next = if k + 1 < n { d.rd[i] } else { 0.0 };
+    let diag = 2.0 * (d.r[i] + d.rd[i] + rd_next) * su * su;
+    let off = -2.0 * d.rd[i] * su * su;
+    let mut lin = -2.0 * d.r[i] * d.u_ref[i];
+    if k == 0 {
+        lin -= 2.0 * d.rd[i] * d.u_prev[i];
+    }
+    (diag, off, lin * su)
 }
 
 /// States that carry cost (a diagonal weight or an output cost): the P pattern.

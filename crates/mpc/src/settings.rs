@@ -5,6 +5,7 @@
 //! so a tolerance says how large a deviation costs as much as one unit.
 
 use crate::error::{MpcError, Result};
+use crate::qp::QpForm;
 use motodyn_model::ModelKind;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -35,6 +36,10 @@ pub struct Solver {
     pub tol: f64,
     /// Iterative refinement of the KKT solves.
     pub iterative_refinement: bool,
+    /// How the QP is posed: `"condensed"` (states eliminated, the default) or
+    /// `"sparse"` (states kept, dynamics as equality rows). The same problem.
+    #[serde(default)]
+    pub form: QpForm,
 }
 
 impl Default for Solver {
@@ -46,6 +51,7 @@ impl Default for Solver {
         Self {
             tol: 1e-4,
             iterative_refinement: false,
+            form: QpForm::Condensed,
         }
     }
 }

@@ -84,7 +84,7 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
 /// The MPC settings shipped before the envelope campaign retuned them (rear slip
 /// target -0.03, bound -0.05, |tau_add| <= 30 N m, no front-bound margin) and
 /// before the QP tolerance went from 1e-6 with iterative refinement to 1e-4
-/// without.
+/// without, and the QP from the sparse form to the condensed one.
 fn settings_before_the_campaign() -> MpcSettings {
     let mut m = MpcSettings::default();
     m.bounds.lambda_rear_target = -0.03;
@@ -93,6 +93,7 @@ fn settings_before_the_campaign() -> MpcSettings {
     m.bounds.alpha_eq_front_margin = None;
     m.solver.tol = 1e-6;
     m.solver.iterative_refinement = true;
+    m.solver.form = motodyn_mpc::qp::QpForm::Sparse;
     m
 }
 

@@ -7,7 +7,7 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S3};
 use motodyn_mpc::mpc::Mpc;
 use motodyn_mpc::prediction::Prediction;
-use motodyn_mpc::qp::{MpcQp, QpData, QpShape, SoftRow};
+use motodyn_mpc::qp::{MpcQp, QpData, QpForm, QpShape, SoftRow};
 use motodyn_mpc::settings::MpcSettings;
 use nalgebra::{DMatrix, DVector};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -52,6 +52,7 @@ fn bare_resolve() -> usize {
         u_scale: vec![1.0],
         tol: 1e-8,
         refine: true,
+        form: QpForm::Condensed,
     };
     let d = QpData {
         ad: DMatrix::from_row_slice(2, 2, &[1.0, 0.1, -0.05, 0.98]),
@@ -95,7 +96,9 @@ fn a_control_step_allocates_nothing_beyond_clarabels_solve() {
     let bike = S3::new(Params::default()).unwrap();
     let t = steady_turn(&bike, 40.0, s.turn.roll, &TrimOptions::default()).unwrap();
     let pred = Prediction::new(bike, &s, t.reference());
-    let mut mpc = Mpc::new(MpcSettings::default(), pred);
+    let mut settings = MpcSettings::default();
+    settings.solver.form = QpForm::Condensed;
+    let mut mpc = Mpc::new(settings, pred);
     mpc.step(&t.x, 0.0, -300.0).unwrap(); // setup
     for demand in [-300.0, -310.0, 0.0] {
         let n = count(|| {
