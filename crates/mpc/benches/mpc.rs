@@ -65,14 +65,25 @@ fn bench(c: &mut Criterion) {
             let pred = Prediction::new(bike.clone(), &s, t.reference());
             let mut k = 0;
             let v = SVector::<f64, NV>::new(-100.0, 1.0);
-            g.bench_function("linearize S3 with the rider (A, B by AD)", |b| {
+            let xas: Vec<_> = window
+                .iter()
+                .map(|x| SVector::<f64, NXA>::from_fn(|i, _| if i < 13 { x.x[i] } else { x.z }))
+                .collect();
+            g.bench_function("linearize S3 with the rider, 15 Dual64 passes", |b| {
                 b.iter(|| {
-                    let x = &window[k % window.len()];
                     k += 1;
-                    let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < 13 { x.x[i] } else { x.z });
-                    pred.linearize(black_box(&xa), &v)
+                    pred.linearize(black_box(&xas[k % xas.len()]), &v)
                 })
             });
+            g.bench_function(
+                "linearize S3 with the rider, one 16-direction AD pass",
+                |b| {
+                    b.iter(|| {
+                        k += 1;
+                        pred.linearize_one_pass(black_box(&xas[k % xas.len()]), &v)
+                    })
+                },
+            );
             let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < 13 { window[0].x[i] } else { 0.0 });
             let (f0, a, bm) = pred.linearize(&xa, &v);
             let c = f0 - a * xa - bm * v;

@@ -15,7 +15,7 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_model::{Bike, Scalar};
 use nalgebra::{Const, SMatrix, SVector, U1};
-use num_dual::DualSVec64;
+use num_dual::{Dual64, DualSVec64};
 
 /// Prediction states: the 13 of the model and the rider's integrator.
 pub const NXA: usize = NX + 1;
@@ -85,9 +85,58 @@ impl<B: Bike> Prediction<B> {
         SVector::<T, NXA>::from_fn(|i, _| if i < NX { dx[i] } else { x[PHI] - r.phi })
     }
 
-    /// `f(xa0, v0)`, `A`, `B` by automatic differentiation (one forward pass with
-    /// the 14 states and 2 inputs as directions; fixed-size, on the stack).
+    /// `f(xa0, v0)`, `A`, `B` by automatic differentiation: one forward pass per
+    /// direction on `Dual64` (a value and one derivative, no heap, no `Option`).
+    ///
+    /// The numbers are those of one pass over all 16 directions
+    /// ([`Prediction::linearize_one_pass`]), to rounding, in about half the time:
+    /// the model's right-hand side nests dual numbers of its own (S3's expansion in
+    /// delta, the Lagrange terms), and a 16-direction dual carried through them
+    /// costs more than 16 single-direction passes, mostly in copying the wide
+    /// numbers (`cargo bench -p motodyn-mpc -- linearize`). The rider's integrator
+    /// needs no pass: it enters only through the rider's torque, as the added
+    /// torque does, so its column is `k_int` times the added torque's (and 0 in the
+    /// integrator's own row).
     pub fn linearize(
+        &self,
+        xa: &SVector<f64, NXA>,
+        v: &SVector<f64, NV>,
+    ) -> (
+        SVector<f64, NXA>,
+        SMatrix<f64, NXA, NXA>,
+        SMatrix<f64, NXA, NV>,
+    ) {
+        let mut a = SMatrix::<f64, NXA, NXA>::zeros();
+        let mut b = SMatrix::<f64, NXA, NV>::zeros();
+        let mut f0 = SVector::<f64, NXA>::zeros();
+        for d in (0..ND).filter(|&d| d != Z) {
+            let seed = |i: usize, re: f64| {
+                let x = Dual64::from_re(re);
+                if i == d { x.derivative() } else { x }
+            };
+            let xd = SVector::<Dual64, NXA>::from_fn(|i, _| seed(i, xa[i]));
+            let vd = SVector::<Dual64, NV>::from_fn(|i, _| seed(NXA + i, v[i]));
+            let fx = self.rhs(&xd, &vd);
+            for i in 0..NXA {
+                if d < NXA {
+                    a[(i, d)] = fx[i].eps;
+                } else {
+                    b[(i, d - NXA)] = fx[i].eps;
+                }
+            }
+            f0 = fx.map(|x| x.re);
+        }
+        let k_int = self.rider.gains.k_int;
+        for i in 0..NX {
+            a[(i, Z)] = k_int * b[(i, V_TAU)];
+        }
+        (f0, a, b)
+    }
+
+    /// The same numbers as [`Prediction::linearize`] by one forward pass with all
+    /// 14 states and 2 inputs as directions (fixed-size, on the stack): the
+    /// reference the grouped passes are tested against.
+    pub fn linearize_one_pass(
         &self,
         xa: &SVector<f64, NXA>,
         v: &SVector<f64, NV>,
