@@ -1,5 +1,6 @@
 //! The AD Jacobians against central finite differences at random states; S's block
-//! Jacobians (`Model::jacobians` of S) against plain forward AD through `S::rhs`;
+//! Jacobians (`Model::jacobians` of S and S3) against plain forward AD through
+//! their right-hand sides;
 //! and the exact discretization against a tightly integrated nonlinear step.
 
 use motodyn_linearize::jacobian::linearize;
@@ -138,10 +139,10 @@ fn state() -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
     state_with(5.0..60.0f64)
 }
 
-/// S's block Jacobians equal forward AD: every entry of `[A B]` to 1e-12 of its row's
+/// The block Jacobians (S's, S3's) equal forward AD: every entry of `[A B]` to 1e-12 of its row's
 /// largest typical contribution, `f` to 1e-13.
-fn blocks_agree(
-    s: &S,
+fn blocks_agree<M: Model<NX, NU>>(
+    s: &M,
     x: &SVector<f64, NX>,
     u: &SVector<f64, NU>,
 ) -> std::result::Result<(), TestCaseError> {
@@ -201,6 +202,22 @@ fn s_variants() -> Vec<S> {
     ]
 }
 
+/// S3 on the same parameter sets and switches as [`s_variants`].
+fn s3_variants() -> Vec<S3> {
+    let p = Params::default();
+    let mut pacejka = p.clone();
+    pacejka.magic_formula.combined = CombinedSlip::Pacejka;
+    let free = ForceSwitches {
+        tyres: false,
+        front_load: false,
+    };
+    vec![
+        S3::new(p.clone()).unwrap(),
+        S3::new(pacejka).unwrap(),
+        S3::with_switches(p, free).unwrap(),
+    ]
+}
+
 proptest! {
     #![proptest_config(Config { cases: 200, rng_seed: RngSeed::Fixed(20261213), ..Config::default() })]
 
@@ -208,6 +225,14 @@ proptest! {
     #[test]
     fn block_jacobians_of_s_equal_forward_ad((x, u) in state_with(prop_oneof![0.3..1.0f64, 5.0..60.0f64])) {
         for s in s_variants() {
+            blocks_agree(&s, &x, &u)?;
+        }
+    }
+
+    /// S3's blocks: S's mechanical blocks on a dual number in the expansion's delta.
+    #[test]
+    fn block_jacobians_of_s3_equal_forward_ad((x, u) in state_with(prop_oneof![0.3..1.0f64, 5.0..60.0f64])) {
+        for s in s3_variants() {
             blocks_agree(&s, &x, &u)?;
         }
     }

@@ -69,12 +69,15 @@ fn bench(c: &mut Criterion) {
                 .iter()
                 .map(|x| SVector::<f64, NXA>::from_fn(|i, _| if i < 13 { x.x[i] } else { x.z }))
                 .collect();
-            g.bench_function("linearize S3 with the rider, 15 Dual64 passes", |b| {
-                b.iter(|| {
-                    k += 1;
-                    pred.linearize(black_box(&xas[k % xas.len()]), &v)
-                })
-            });
+            g.bench_function(
+                "linearize S3 with the rider, block Jacobians and the chain rule",
+                |b| {
+                    b.iter(|| {
+                        k += 1;
+                        pred.linearize(black_box(&xas[k % xas.len()]), &v)
+                    })
+                },
+            );
             g.bench_function(
                 "linearize S3 with the rider, one 16-direction AD pass",
                 |b| {

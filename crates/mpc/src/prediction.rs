@@ -15,7 +15,7 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_model::{Bike, Scalar};
 use nalgebra::{Const, SMatrix, SVector, U1};
-use num_dual::{Dual64, DualSVec64};
+use num_dual::DualSVec64;
 
 /// Prediction states: the 13 of the model and the rider's integrator.
 pub const NXA: usize = NX + 1;
@@ -60,43 +60,49 @@ impl<B: Bike> Prediction<B> {
         }
     }
 
-    /// `d xa / dt` on any scalar.
-    pub fn rhs<T: Scalar>(&self, xa: &SVector<T, NXA>, v: &SVector<T, NV>) -> SVector<T, NXA> {
-        let x = SVector::<T, NX>::from_fn(|i, _| xa[i]);
+    /// The bike's inputs `[tau, Trw]` from the prediction state and the decision
+    /// inputs: the rider's torque, the lock's and the added torque; the guarded
+    /// brake command.
+    pub fn inputs<T: Scalar>(&self, xa: &SVector<T, NXA>, v: &SVector<T, NV>) -> SVector<T, NU> {
         let (g, r) = (&self.rider.gains, &self.rider.turn);
-        let tau_rider = (x[PHI] - r.phi) * g.k_phi
-            + (x[DELTA] - r.delta) * g.k_delta
-            + (x[PSID] - r.psid) * g.k_psid
-            + x[PHID] * g.k_phid
-            + x[DELTAD] * g.k_deltad
+        let tau_rider = (xa[PHI] - r.phi) * g.k_phi
+            + (xa[DELTA] - r.delta) * g.k_delta
+            + (xa[PSID] - r.psid) * g.k_psid
+            + xa[PHID] * g.k_phid
+            + xa[DELTAD] * g.k_deltad
             + xa[Z] * g.k_int
             + r.tau;
-        let over = x[DELTA].re().abs() - self.lock.angle;
+        let over = xa[DELTA].re().abs() - self.lock.angle;
         let tau_lock = if over > 0.0 {
-            let s = x[DELTA].re().signum();
-            -(x[DELTA] * s - self.lock.angle) * (s * self.lock.stiffness)
-                - x[DELTAD] * self.lock.damping
+            let s = xa[DELTA].re().signum();
+            -(xa[DELTA] * s - self.lock.angle) * (s * self.lock.stiffness)
+                - xa[DELTAD] * self.lock.damping
         } else {
             T::zero()
         };
-        let guard = (x[THRD] * (1.0 / self.guard_rate)).tanh();
-        let u = SVector::<T, NU>::new(tau_rider + tau_lock + v[V_TAU], v[V_TRW] * guard);
-        let dx = self.bike.rhs(&x, &u);
-        SVector::<T, NXA>::from_fn(|i, _| if i < NX { dx[i] } else { x[PHI] - r.phi })
+        let guard = (xa[THRD] * (1.0 / self.guard_rate)).tanh();
+        SVector::<T, NU>::new(tau_rider + tau_lock + v[V_TAU], v[V_TRW] * guard)
     }
 
-    /// `f(xa0, v0)`, `A`, `B` by automatic differentiation: one forward pass per
-    /// direction on `Dual64` (a value and one derivative, no heap, no `Option`).
+    /// `d xa / dt` on any scalar.
+    pub fn rhs<T: Scalar>(&self, xa: &SVector<T, NXA>, v: &SVector<T, NV>) -> SVector<T, NXA> {
+        let x = SVector::<T, NX>::from_fn(|i, _| xa[i]);
+        let u = self.inputs(xa, v);
+        let dx = self.bike.rhs(&x, &u);
+        let phi_t = self.rider.turn.phi;
+        SVector::<T, NXA>::from_fn(|i, _| if i < NX { dx[i] } else { x[PHI] - phi_t })
+    }
+
+    /// `f(xa0, v0)`, `A`, `B`, exact: the bike's Jacobians
+    /// ([`motodyn_model::Model::jacobians`], by blocks for S and S3) joined by the
+    /// chain rule to those of its inputs, which [`Prediction::inputs`] gives by one
+    /// forward AD pass (a few operations: the rider's law, the lock, the guard):
+    /// `A = [df/dx 0] + df/du du/dxa`, `B = df/du du/dv`, and the integrator's row
+    /// `d(phi - phi_t)`.
     ///
-    /// The numbers are those of one pass over all 16 directions
-    /// ([`Prediction::linearize_one_pass`]), to rounding, in about half the time:
-    /// the model's right-hand side nests dual numbers of its own (S3's expansion in
-    /// delta, the Lagrange terms), and a 16-direction dual carried through them
-    /// costs more than 16 single-direction passes, mostly in copying the wide
-    /// numbers (`cargo bench -p motodyn-mpc -- linearize`). The rider's integrator
-    /// needs no pass: it enters only through the rider's torque, as the added
-    /// torque does, so its column is `k_int` times the added torque's (and 0 in the
-    /// integrator's own row).
+    /// The numbers are those of one AD pass through the whole prediction model
+    /// ([`Prediction::linearize_one_pass`]), to rounding; for S3 in about a tenth of
+    /// the time (`cargo bench -p motodyn-mpc -- linearize`).
     pub fn linearize(
         &self,
         xa: &SVector<f64, NXA>,
@@ -106,31 +112,34 @@ impl<B: Bike> Prediction<B> {
         SMatrix<f64, NXA, NXA>,
         SMatrix<f64, NXA, NV>,
     ) {
+        let xd = SVector::<DualSVec64<ND>, NXA>::from_fn(|i, _| {
+            DualSVec64::from_re(xa[i]).derivative(i)
+        });
+        let vd = SVector::<DualSVec64<ND>, NV>::from_fn(|i, _| {
+            DualSVec64::from_re(v[i]).derivative(NXA + i)
+        });
+        let ud = self.inputs(&xd, &vd);
+        let u = ud.map(|d| d.re);
+        let du = SMatrix::<f64, NU, ND>::from_fn(|i, j| ud[i].eps.0.as_ref().map_or(0.0, |e| e[j]));
+        let x = SVector::<f64, NX>::from_fn(|i, _| xa[i]);
+        let j = self.bike.jacobians(&x, &u);
+        // [df/dx 0 0] + df/du du/d[xa v].
+        let chain = j.b * du;
         let mut a = SMatrix::<f64, NXA, NXA>::zeros();
         let mut b = SMatrix::<f64, NXA, NV>::zeros();
-        let mut f0 = SVector::<f64, NXA>::zeros();
-        for d in (0..ND).filter(|&d| d != Z) {
-            let seed = |i: usize, re: f64| {
-                let x = Dual64::from_re(re);
-                if i == d { x.derivative() } else { x }
-            };
-            let xd = SVector::<Dual64, NXA>::from_fn(|i, _| seed(i, xa[i]));
-            let vd = SVector::<Dual64, NV>::from_fn(|i, _| seed(NXA + i, v[i]));
-            let fx = self.rhs(&xd, &vd);
-            for i in 0..NXA {
-                if d < NXA {
-                    a[(i, d)] = fx[i].eps;
-                } else {
-                    b[(i, d - NXA)] = fx[i].eps;
-                }
-            }
-            f0 = fx.map(|x| x.re);
-        }
-        let k_int = self.rider.gains.k_int;
+        let mut f = SVector::<f64, NXA>::zeros();
         for i in 0..NX {
-            a[(i, Z)] = k_int * b[(i, V_TAU)];
+            f[i] = j.f[i];
+            for k in 0..NXA {
+                a[(i, k)] = chain[(i, k)] + if k < NX { j.a[(i, k)] } else { 0.0 };
+            }
+            for k in 0..NV {
+                b[(i, k)] = chain[(i, NXA + k)];
+            }
         }
-        (f0, a, b)
+        f[Z] = xa[PHI] - self.rider.turn.phi;
+        a[(Z, PHI)] = 1.0;
+        (f, a, b)
     }
 
     /// The same numbers as [`Prediction::linearize`] by one forward pass with all

@@ -1,6 +1,7 @@
-//! The prediction model's linearization: the single-direction AD passes (and the
-//! rider integrator's column from the added torque's) give the numbers of one pass
-//! over all 16 directions, and both agree with central
+//! The prediction model's linearization: the bike's Jacobians (by blocks for S and
+//! S3, plain AD for S2) joined by the chain rule to the rider's, the lock's and the
+//! guard's give the numbers of one AD pass over all 16 directions through the whole
+//! prediction model, and both agree with central
 //! differences, on S3, S2 and S, at states off the trim, past the steering lock
 //! and near a locked rear wheel (where the guard's tanh bends).
 
@@ -74,7 +75,7 @@ fn check<B: Bike>(bike: B, name: &str) {
                 );
             }
         }
-        // Single passes against one wide pass: the same derivatives to rounding.
+        // Chained blocks against one wide pass: the same derivatives to rounding.
         for (g, o, what) in [
             (a.as_slice(), a1.as_slice(), "A"),
             (b.as_slice(), b1.as_slice(), "B"),
@@ -83,7 +84,7 @@ fn check<B: Bike>(bike: B, name: &str) {
             for (k, (x, y)) in g.iter().zip(o).enumerate() {
                 assert!(
                     (x - y).abs() <= 1e-12 * big,
-                    "{name}: {what}[{k}] single passes {x} one wide pass {y}"
+                    "{name}: {what}[{k}] chained {x} one wide pass {y}"
                 );
             }
         }
@@ -122,7 +123,7 @@ fn check<B: Bike>(bike: B, name: &str) {
 }
 
 #[test]
-fn the_linearization_by_single_passes_equals_one_wide_pass_and_differences() {
+fn the_chained_block_linearization_equals_one_wide_pass_and_differences() {
     check(S3::new(Params::default()).unwrap(), "S3");
     check(S2::new(Params::default()).unwrap(), "S2");
     check(S::new(Params::default()).unwrap(), "S");

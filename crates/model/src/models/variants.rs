@@ -109,11 +109,13 @@ impl S2 {
     }
 }
 
-impl_13_state_model!(S3, "S3", |m: &S3, x, u| m.s.rhs_with(
-    x,
-    u,
-    |phi, delta, wv, f, i| m.mechanical(phi, delta, wv, f, i)
-));
+impl_13_state_model!(
+    S3,
+    "S3",
+    |m: &S3, x, u| m.s.rhs_with(x, u, |phi, delta, wv, f, i| m
+        .mechanical(phi, delta, wv, f, i)),
+    jacobians = |m: &S3, x, u| m.jacobians_by_blocks(x, u)
+);
 impl_13_state_model!(S2, "S2", |m: &S2, x, u| m.s.rhs_with(
     x,
     u,
