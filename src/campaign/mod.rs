@@ -458,23 +458,23 @@ impl Campaign {
 
 fn check_axis(a: &Axis, i: usize, design: &Design, origin: &str) -> Result<()> {
     let f = |name: &str| format!("axes[{i}].{name}");
-    if let Some(v) = &a.values {
-        if v.is_empty() || v.iter().any(|x| !x.is_finite()) {
-            return Err(bad(
-                origin,
-                f("values"),
-                "list at least one value, each finite",
-            ));
-        }
+    if let Some(v) = &a.values
+        && (v.is_empty() || v.iter().any(|x| !x.is_finite()))
+    {
+        return Err(bad(
+            origin,
+            f("values"),
+            "list at least one value, each finite",
+        ));
     }
-    if let Some([lo, hi]) = a.range {
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(bad(
-                origin,
-                f("range"),
-                format!("[{lo}, {hi}]: need finite a < b"),
-            ));
-        }
+    if let Some([lo, hi]) = a.range
+        && !(lo.is_finite() && hi.is_finite() && lo < hi)
+    {
+        return Err(bad(
+            origin,
+            f("range"),
+            format!("[{lo}, {hi}]: need finite a < b"),
+        ));
     }
     if a.steps == Some(0) {
         return Err(bad(origin, f("steps"), "must be at least 1"));
@@ -714,11 +714,11 @@ pub fn apply(
         }
         let (tj, tk) = (ts[j], ts[k]);
         let shift = tj + ramp - tk;
-        for i in j + 1..ts.len() {
-            ts[i] = if i <= k {
-                tj + (ts[i] - tj) * ramp / (tk - tj)
+        for (i, t) in ts.iter_mut().enumerate().skip(j + 1) {
+            *t = if i <= k {
+                tj + (*t - tj) * ramp / (tk - tj)
             } else {
-                ts[i] + shift
+                *t + shift
             };
         }
     }

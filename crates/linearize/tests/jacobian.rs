@@ -141,6 +141,7 @@ fn state() -> impl Strategy<Value = (SVector<f64, NX>, SVector<f64, NU>)> {
 
 /// The block Jacobians (S's, S3's) equal forward AD: every entry of `[A B]` to 1e-12 of its row's
 /// largest typical contribution, `f` to 1e-13.
+#[allow(clippy::needless_range_loop)] // i indexes the matrices' rows and the names
 fn blocks_agree<M: Model<NX, NU>>(
     s: &M,
     x: &SVector<f64, NX>,
