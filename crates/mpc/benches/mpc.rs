@@ -1,6 +1,8 @@
-//! criterion: one MPC step (linearization of S3 with the rider by AD, exact
+//! criterion: one MPC step (linearization of S3 with the rider, exact
 //! discretization, QP update and Clarabel solve) at the default horizon, on the
-//! sparse and the condensed QP; and the linearization and the discretization alone. The states
+//! sparse and the condensed QP; and the parts outside the QP alone: the
+//! linearization (S3's block Jacobians and the chain rule, against one wide AD pass
+//! through the whole prediction model) and the discretization. The states
 //! are those of the closed-loop lowside from 4.5 to 7 s, on plant S3 and on plant
 //! S, taken in turn, so the QPs are the ones the controller meets while the rider
 //! brakes.

@@ -12,6 +12,7 @@ use motodyn_mpc::builtin::ControllerKind;
 use motodyn_mpc::closed_loop::{ClosedLoopRun, run};
 use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 use motodyn_mpc::lqr::Schedule;
+use motodyn_mpc::qp::QpForm;
 use motodyn_mpc::settings::MpcSettings;
 
 fn run_kind(s: &Scenario, plant: ModelKind, k: ControllerKind) -> ClosedLoopRun {
@@ -389,4 +390,32 @@ fn bad_controller_files_name_the_field() {
         MpcSettings::from_toml_str(&d.to_toml_string(), "x").unwrap(),
         d
     );
+}
+
+/// The condensed QP (the default) and the sparse one steer the same closed loop
+/// in the reference lowside: within 0.005 of brake ratio and 0.2 deg of peak roll
+/// on plants S3 and S (the aims of the faster control step), every QP solved, no
+/// fallback.
+#[test]
+fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
+    let s = Scenario::reference();
+    for plant in [ModelKind::S3, ModelKind::S] {
+        let mut figures = Vec::new();
+        for form in [QpForm::Sparse, QpForm::Condensed] {
+            let mut m = MpcSettings::default();
+            m.solver.form = form;
+            let r = run_kind(&s, plant, ControllerKind::Mpc(m));
+            assert!(r.fall_time.is_none(), "{plant:?} {form:?} falls");
+            let sv = r.solver.as_ref().unwrap();
+            assert_eq!(sv.statuses.get("Solved"), Some(&1000), "{plant:?} {form:?}");
+            assert_eq!(sv.fallbacks, 0);
+            let ratio = r.brake_impulse_ratio(5.0, 6.5).unwrap();
+            let roll = r.peak(|x| x.x[motodyn_model::state::PHI]).to_degrees();
+            println!("{plant:?} {form:?}: ratio {ratio:.6}, peak roll {roll:.4} deg");
+            figures.push((ratio, roll));
+        }
+        let ((ra, pa), (rb, pb)) = (figures[0], figures[1]);
+        assert!((ra - rb).abs() < 0.005, "{plant:?}: ratio {ra} vs {rb}");
+        assert!((pa - pb).abs() < 0.2, "{plant:?}: peak roll {pa} vs {pb}");
+    }
 }
