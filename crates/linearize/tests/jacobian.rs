@@ -186,9 +186,9 @@ fn blocks_agree<M: Model<NX, NU>>(
     Ok(())
 }
 
-/// S with the paper's combined slip, with Pacejka's, and with the tyre and front-load
-/// forces off.
-fn s_variants() -> Vec<S> {
+/// A model with the paper's combined slip, with Pacejka's, and with the tyre and
+/// front-load forces off (`make` builds it from parameters and switches).
+fn variants<M>(make: impl Fn(Params, ForceSwitches) -> M) -> Vec<M> {
     let p = Params::default();
     let mut pacejka = p.clone();
     pacejka.magic_formula.combined = CombinedSlip::Pacejka;
@@ -197,25 +197,9 @@ fn s_variants() -> Vec<S> {
         front_load: false,
     };
     vec![
-        S::new(p.clone()).unwrap(),
-        S::new(pacejka).unwrap(),
-        S::with_switches(p, free).unwrap(),
-    ]
-}
-
-/// S3 on the same parameter sets and switches as [`s_variants`].
-fn s3_variants() -> Vec<S3> {
-    let p = Params::default();
-    let mut pacejka = p.clone();
-    pacejka.magic_formula.combined = CombinedSlip::Pacejka;
-    let free = ForceSwitches {
-        tyres: false,
-        front_load: false,
-    };
-    vec![
-        S3::new(p.clone()).unwrap(),
-        S3::new(pacejka).unwrap(),
-        S3::with_switches(p, free).unwrap(),
+        make(p.clone(), ForceSwitches::default()),
+        make(pacejka, ForceSwitches::default()),
+        make(p, free),
     ]
 }
 
@@ -225,7 +209,7 @@ proptest! {
     /// Down to 0.3 m/s, where the slips' low-speed regularization acts.
     #[test]
     fn block_jacobians_of_s_equal_forward_ad((x, u) in state_with(prop_oneof![0.3..1.0f64, 5.0..60.0f64])) {
-        for s in s_variants() {
+        for s in variants(|p, f| S::with_switches(p, f).unwrap()) {
             blocks_agree(&s, &x, &u)?;
         }
     }
@@ -233,7 +217,7 @@ proptest! {
     /// S3's blocks: S's mechanical blocks on a dual number in the expansion's delta.
     #[test]
     fn block_jacobians_of_s3_equal_forward_ad((x, u) in state_with(prop_oneof![0.3..1.0f64, 5.0..60.0f64])) {
-        for s in s3_variants() {
+        for s in variants(|p, f| S3::with_switches(p, f).unwrap()) {
             blocks_agree(&s, &x, &u)?;
         }
     }

@@ -112,12 +112,7 @@ impl<B: Bike> Prediction<B> {
         SMatrix<f64, NXA, NXA>,
         SMatrix<f64, NXA, NV>,
     ) {
-        let xd = SVector::<DualSVec64<ND>, NXA>::from_fn(|i, _| {
-            DualSVec64::from_re(xa[i]).derivative(i)
-        });
-        let vd = SVector::<DualSVec64<ND>, NV>::from_fn(|i, _| {
-            DualSVec64::from_re(v[i]).derivative(NXA + i)
-        });
+        let (xd, vd) = seeded(xa, v);
         let ud = self.inputs(&xd, &vd);
         let u = ud.map(|d| d.re);
         let du = SMatrix::<f64, NU, ND>::from_fn(|i, j| ud[i].eps.0.as_ref().map_or(0.0, |e| e[j]));
@@ -144,7 +139,7 @@ impl<B: Bike> Prediction<B> {
 
     /// The same numbers as [`Prediction::linearize`] by one forward pass with all
     /// 14 states and 2 inputs as directions (fixed-size, on the stack): the
-    /// reference the grouped passes are tested against.
+    /// reference the chained linearization is tested against.
     pub fn linearize_one_pass(
         &self,
         xa: &SVector<f64, NXA>,
@@ -154,12 +149,7 @@ impl<B: Bike> Prediction<B> {
         SMatrix<f64, NXA, NXA>,
         SMatrix<f64, NXA, NV>,
     ) {
-        let xd = SVector::<DualSVec64<ND>, NXA>::from_fn(|i, _| {
-            DualSVec64::from_re(xa[i]).derivative(i)
-        });
-        let vd = SVector::<DualSVec64<ND>, NV>::from_fn(|i, _| {
-            DualSVec64::from_re(v[i]).derivative(NXA + i)
-        });
+        let (xd, vd) = seeded(xa, v);
         let fx = self.rhs(&xd, &vd);
         let eps =
             SMatrix::<f64, NXA, ND>::from_fn(|i, j| fx[i].eps.unwrap_generic(Const::<ND>, U1)[j]);
@@ -183,6 +173,18 @@ impl<B: Bike> Prediction<B> {
             [grad(&ty.rear.lambda), grad(&ty.front.alpha_eq)],
         )
     }
+}
+
+/// The prediction state and the inputs as 16-direction duals, each seeded in its
+/// own direction (states first).
+fn seeded(
+    xa: &SVector<f64, NXA>,
+    v: &SVector<f64, NV>,
+) -> (SVector<DualSVec64<ND>, NXA>, SVector<DualSVec64<ND>, NV>) {
+    (
+        SVector::from_fn(|i, _| DualSVec64::from_re(xa[i]).derivative(i)),
+        SVector::from_fn(|i, _| DualSVec64::from_re(v[i]).derivative(NXA + i)),
+    )
 }
 
 /// Directions of the linearization: states and inputs.
