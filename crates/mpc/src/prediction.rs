@@ -35,6 +35,13 @@ pub const XA_SCALE: [f64; NXA] = [
 /// Typical sizes of the inputs.
 pub const V_SCALE: [f64; NV] = [100.0, 10.0];
 
+/// A linearization `(f(xa0, v0), A, B)` of the prediction model.
+pub type Linearized = (
+    SVector<f64, NXA>,
+    SMatrix<f64, NXA, NXA>,
+    SMatrix<f64, NXA, NV>,
+);
+
 /// The prediction model with the rider.
 #[derive(Debug, Clone)]
 pub struct Prediction<B> {
@@ -103,15 +110,7 @@ impl<B: Bike> Prediction<B> {
     /// The numbers are those of one AD pass through the whole prediction model
     /// ([`Prediction::linearize_one_pass`]), to rounding; for S3 in about a tenth of
     /// the time (`cargo bench -p motodyn-mpc -- linearize`).
-    pub fn linearize(
-        &self,
-        xa: &SVector<f64, NXA>,
-        v: &SVector<f64, NV>,
-    ) -> (
-        SVector<f64, NXA>,
-        SMatrix<f64, NXA, NXA>,
-        SMatrix<f64, NXA, NV>,
-    ) {
+    pub fn linearize(&self, xa: &SVector<f64, NXA>, v: &SVector<f64, NV>) -> Linearized {
         let (xd, vd) = seeded(xa, v);
         let ud = self.inputs(&xd, &vd);
         let u = ud.map(|d| d.re);
@@ -140,15 +139,7 @@ impl<B: Bike> Prediction<B> {
     /// The same numbers as [`Prediction::linearize`] by one forward pass with all
     /// 14 states and 2 inputs as directions (fixed-size, on the stack): the
     /// reference the chained linearization is tested against.
-    pub fn linearize_one_pass(
-        &self,
-        xa: &SVector<f64, NXA>,
-        v: &SVector<f64, NV>,
-    ) -> (
-        SVector<f64, NXA>,
-        SMatrix<f64, NXA, NXA>,
-        SMatrix<f64, NXA, NV>,
-    ) {
+    pub fn linearize_one_pass(&self, xa: &SVector<f64, NXA>, v: &SVector<f64, NV>) -> Linearized {
         let (xd, vd) = seeded(xa, v);
         let fx = self.rhs(&xd, &vd);
         let eps =
