@@ -313,6 +313,9 @@ struct Condensing {
     sg: DMatrix<f64>,
     /// Soft-row values of the free response: `g_j Phi_k`, ns x n.
     sphi: DMatrix<f64>,
+    /// The state cost of the free response, `sum_k Phi_k' W Phi_k - 2 omega' Phi_k`:
+    /// the constant the condensed objective leaves out and the sparse one carries.
+    free_cost: f64,
 }
 
 impl Condensing {
@@ -329,6 +332,7 @@ impl Condensing {
             h: DMatrix::zeros(n * nu, n * nu),
             sg: DMatrix::zeros(ns, n * nu),
             sphi: DMatrix::zeros(ns, n),
+            free_cost: 0.0,
         }
     }
 }
@@ -531,6 +535,18 @@ impl MpcQp {
             solver: None,
         };
         me.fill(data);
+        // Clarabel's relative gap is relative to the objective, and the forms carry
+        // different constants: the sparse objective holds the states' cost (in the
+        // reference about -1.6e4, mostly -sum_k q_phi phi_t^2), the condensed one only
+        // what the inputs change (about -170). At the same relative tolerance the
+        // condensed form would stop ~100 times closer to the optimum in absolute
+        // terms, in 8-10 interior-point iterations where the sparse form takes 6.
+        // Its absolute gap tolerance is the tolerance times the constant it leaves
+        // out, taken at the first QP: the sparse form's stopping rule.
+        let tol_gap_abs = match &me.condensing {
+            Some(c) => me.shape.tol * c.free_cost.abs().max(1.0),
+            None => me.shape.tol,
+        };
         let p = me.p_pat.csc(&me.p_vals);
         let a = me.a_pat.csc(&me.a_vals);
         let mut cones = Vec::with_capacity(2);
@@ -543,7 +559,7 @@ impl MpcQp {
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
             .max_iter(50)
-            .tol_gap_abs(me.shape.tol)
+            .tol_gap_abs(tol_gap_abs)
             .tol_gap_rel(me.shape.tol)
             .tol_feas(me.shape.tol)
             .tol_ktratio(me.shape.tol.max(1e-6))
@@ -946,6 +962,13 @@ impl MpcQp {
                     .sum();
             }
         }
+        c.free_cost = (0..n)
+            .map(|k| {
+                let (phi, r) = (c.phi.column(k), c.r.column(k));
+                // Phi' W Phi - 2 omega' Phi = Phi' (W Phi - omega) - omega' Phi.
+                phi.dot(&r) - c.omega.dot(&phi)
+            })
+            .sum();
         (0, 0)
     }
 

@@ -395,7 +395,7 @@ fn bad_controller_files_name_the_field() {
 /// The condensed QP (the default) and the sparse one steer the same closed loop
 /// in the reference lowside: within 0.005 of brake ratio and 0.2 deg of peak roll
 /// on plants S3 and S (the aims of the faster control step), every QP solved, no
-/// fallback.
+/// fallback, and about as many interior-point iterations.
 #[test]
 fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
     let s = Scenario::reference();
@@ -411,11 +411,20 @@ fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
             assert_eq!(sv.fallbacks, 0);
             let ratio = r.brake_impulse_ratio(5.0, 6.5).unwrap();
             let roll = r.peak(|x| x.x[motodyn_model::state::PHI]).to_degrees();
-            println!("{plant:?} {form:?}: ratio {ratio:.6}, peak roll {roll:.4} deg");
-            figures.push((ratio, roll));
+            let mut it = sv.iterations.clone();
+            it.sort_unstable();
+            let iterations = it[it.len() / 2];
+            println!(
+                "{plant:?} {form:?}: ratio {ratio:.6}, peak roll {roll:.4} deg, \
+                 {iterations} iterations (median)"
+            );
+            figures.push((ratio, roll, iterations));
         }
-        let ((ra, pa), (rb, pb)) = (figures[0], figures[1]);
+        let ((ra, pa, ia), (rb, pb, ib)) = (figures[0], figures[1]);
         assert!((ra - rb).abs() < 0.005, "{plant:?}: ratio {ra} vs {rb}");
         assert!((pa - pb).abs() < 0.2, "{plant:?}: peak roll {pa} vs {pb}");
+        // The same stopping rule: the condensed form's gap tolerance carries the
+        // constant its objective leaves out (without it, 8 iterations against 6).
+        assert!(ib <= ia + 1, "{plant:?}: {ib} iterations against {ia}");
     }
 }
