@@ -50,6 +50,13 @@ fn rhs(c: &mut Criterion) {
         "f, A, B of S by plain forward AD (models::forward_ad)",
         |b| b.iter(|| forward_ad(&s, black_box(&x), black_box(&u))),
     );
+    c.bench_function("f, A, B of S3 by blocks (Model::jacobians)", |b| {
+        b.iter(|| s3.jacobians(black_box(&x), black_box(&u)))
+    });
+    c.bench_function(
+        "f, A, B of S3 by plain forward AD (models::forward_ad)",
+        |b| b.iter(|| forward_ad(&s3, black_box(&x), black_box(&u))),
+    );
 }
 
 fn sim(c: &mut Criterion) {

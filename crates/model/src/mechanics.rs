@@ -291,39 +291,60 @@ pub fn solve_spd<T: Scalar, const N: usize>(
     m: &SMatrix<T, N, N>,
     f: &SVector<T, N>,
 ) -> SVector<T, N> {
-    let mut l = SMatrix::<T, N, N>::zeros();
-    let mut d = SVector::<T, N>::zeros();
-    for j in 0..N {
-        let mut dj = m[(j, j)];
-        for k in 0..j {
-            dj -= l[(j, k)] * l[(j, k)] * d[k];
-        }
-        d[j] = dj;
-        for i in (j + 1)..N {
-            let mut s = m[(i, j)];
+    Ldl::new(m).solve(f)
+}
+
+/// The LDL' factorization of a symmetric positive definite matrix, generic over the
+/// scalar: factor once, solve for as many right-hand sides as needed.
+#[derive(Debug, Clone)]
+pub struct Ldl<T, const N: usize> {
+    l: SMatrix<T, N, N>,
+    d: SVector<T, N>,
+}
+
+impl<T: Scalar, const N: usize> Ldl<T, N> {
+    /// Factor `m` (its lower triangle is read).
+    pub fn new(m: &SMatrix<T, N, N>) -> Self {
+        let mut l = SMatrix::<T, N, N>::zeros();
+        let mut d = SVector::<T, N>::zeros();
+        for j in 0..N {
+            let mut dj = m[(j, j)];
             for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)] * d[k];
+                dj -= l[(j, k)] * l[(j, k)] * d[k];
             }
-            l[(i, j)] = s / dj;
+            d[j] = dj;
+            for i in (j + 1)..N {
+                let mut s = m[(i, j)];
+                for k in 0..j {
+                    s -= l[(i, k)] * l[(j, k)] * d[k];
+                }
+                l[(i, j)] = s / dj;
+            }
         }
+        Self { l, d }
     }
-    let mut y = *f;
-    for i in 0..N {
-        for k in 0..i {
-            let t = l[(i, k)] * y[k];
-            y[i] -= t;
+
+    /// `M^-1 f`.
+    pub fn solve(&self, f: &SVector<T, N>) -> SVector<T, N> {
+        let (l, d) = (&self.l, &self.d);
+        let mut y = *f;
+        for i in 0..N {
+            for k in 0..i {
+                let t = l[(i, k)] * y[k];
+                y[i] -= t;
+            }
         }
-    }
-    for i in 0..N {
-        y[i] /= d[i];
-    }
-    for i in (0..N).rev() {
-        for k in (i + 1)..N {
-            let t = l[(k, i)] * y[k];
-            y[i] -= t;
+        for i in 0..N {
+            y[i] /= d[i];
         }
+        for i in (0..N).rev() {
+            for k in (i + 1)..N {
+                let t = l[(k, i)] * y[k];
+                y[i] -= t;
+            }
+        }
+        y
     }
-    y
 }
 
 /// Conserved quantities of the free motion, for the invariant tests and for users

@@ -307,18 +307,26 @@ struct Condensing {
     w: DMatrix<f64>,
     /// `omega = q x_ref + sum_o w_o t_o g_o`.
     omega: DVector<f64>,
-    /// The condensed Hessian of the inputs (scaled), both triangles.
-    h: DMatrix<f64>,
     /// Soft-row gradients through `G`: row j, column block a is `g_j G_a`.
     sg: DMatrix<f64>,
     /// Soft-row values of the free response: `g_j Phi_k`, ns x n.
     sphi: DMatrix<f64>,
-    /// The state cost of the free response, `sum_k Phi_k' W Phi_k - 2 omega' Phi_k`:
-    /// the constant the condensed objective leaves out and the sparse one carries.
-    free_cost: f64,
 }
 
 impl Condensing {
+    /// The state cost of the free response, `sum_k Phi_k' W Phi_k - 2 omega' Phi_k`,
+    /// as last filled: the constant the condensed objective leaves out and the
+    /// sparse one carries.
+    fn free_cost(&self) -> f64 {
+        (0..self.phi.ncols())
+            .map(|k| {
+                let (phi, r) = (self.phi.column(k), self.r.column(k));
+                // Phi' W Phi - 2 omega' Phi = Phi' (W Phi - omega) - omega' Phi.
+                phi.dot(&r) - self.omega.dot(&phi)
+            })
+            .sum()
+    }
+
     fn new(nx: usize, nu: usize, n: usize, ns: usize) -> Self {
         Self {
             g: DMatrix::zeros(nx, n * nu),
@@ -329,10 +337,8 @@ impl Condensing {
             gr: DMatrix::zeros(n * nu, n),
             w: DMatrix::zeros(nx, nx),
             omega: DVector::zeros(nx),
-            h: DMatrix::zeros(n * nu, n * nu),
             sg: DMatrix::zeros(ns, n * nu),
             sphi: DMatrix::zeros(ns, n),
-            free_cost: 0.0,
         }
     }
 }
@@ -544,7 +550,7 @@ impl MpcQp {
         // Its absolute gap tolerance is the tolerance times the constant it leaves
         // out, taken at the first QP: the sparse form's stopping rule.
         let tol_gap_abs = match &me.condensing {
-            Some(c) => me.shape.tol * c.free_cost.abs().max(1.0),
+            Some(c) => me.shape.tol * c.free_cost().abs().max(1.0),
             None => me.shape.tol,
         };
         let p = me.p_pat.csc(&me.p_vals);
@@ -896,47 +902,36 @@ impl MpcQp {
             n_u,
             n,
         );
-        // H(l1, l2) = 2 sum_{k > max(l1, l2)} G_{k-1-l1}' W G_{k-1-l2};
-        // q(l) = 2 sum_{k > l} G_{k-1-l}' (W Phi_k - omega).
-        for l2 in 0..n {
-            for l1 in 0..n {
-                for i2 in 0..nu {
-                    for i1 in 0..nu {
-                        let mut v = 0.0;
-                        for k in l1.max(l2) + 1..=n {
-                            v += c.gwg[((k - 1 - l1) * nu + i1, (k - 1 - l2) * nu + i2)];
-                        }
-                        c.h[(l1 * nu + i1, l2 * nu + i2)] = 2.0 * v;
-                    }
-                }
-            }
-            for i in 0..nu {
-                let mut v = 0.0;
-                for k in l2 + 1..=n {
-                    v += c.gr[((k - 1 - l2) * nu + i, k - 1)];
-                }
-                self.q[ix.u(l2, i)] = 2.0 * v;
-            }
-        }
-        // The input costs.
-        for k in 0..n {
-            for i in 0..nu {
-                let (diag, off, lin) = input_cost(d, self.shape.u_scale[i], n, k, i);
-                let a = ix.u(k, i);
-                c.h[(a, a)] += diag;
-                if k + 1 < n {
-                    let b = ix.u(k + 1, i);
-                    c.h[(a, b)] += off;
-                    c.h[(b, a)] += off;
-                }
-                self.q[a] += lin;
-            }
-        }
+        // P's input block, upper triangle by columns (the pattern's order):
+        // H(l1, l2) = 2 sum_{k > max(l1, l2)} G_{k-1-l1}' W G_{k-1-l2}, plus the
+        // input costs on the diagonal and between steps k and k + 1 of one input.
         let mut p = 0;
         for col in 0..n_u {
+            let (l2, i2) = (col / nu, col % nu);
             for row in 0..=col {
-                self.p_vals[p] = c.h[(row, col)];
+                let (l1, i1) = (row / nu, row % nu);
+                let mut v = 0.0;
+                for k in l1.max(l2) + 1..=n {
+                    v += c.gwg[((k - 1 - l1) * nu + i1, (k - 1 - l2) * nu + i2)];
+                }
+                v *= 2.0;
+                if i1 == i2 && (l1 == l2 || l1 + 1 == l2) {
+                    let (diag, off, _) = input_cost(d, self.shape.u_scale[i1], n, l1, i1);
+                    v += if l1 == l2 { diag } else { off };
+                }
+                self.p_vals[p] = v;
                 p += 1;
+            }
+        }
+        // q(l) = 2 sum_{k > l} G_{k-1-l}' (W Phi_k - omega), plus the input costs.
+        for l in 0..n {
+            for i in 0..nu {
+                let mut v = 0.0;
+                for k in l + 1..=n {
+                    v += c.gr[((k - 1 - l) * nu + i, k - 1)];
+                }
+                let (_, _, lin) = input_cost(d, self.shape.u_scale[i], n, l, i);
+                self.q[ix.u(l, i)] = 2.0 * v + lin;
             }
         }
         for k in 1..=n {
@@ -962,13 +957,6 @@ impl MpcQp {
                     .sum();
             }
         }
-        c.free_cost = (0..n)
-            .map(|k| {
-                let (phi, r) = (c.phi.column(k), c.r.column(k));
-                // Phi' W Phi - 2 omega' Phi = Phi' (W Phi - omega) - omega' Phi.
-                phi.dot(&r) - c.omega.dot(&phi)
-            })
-            .sum();
         (0, 0)
     }
 
@@ -1030,8 +1018,8 @@ impl MpcQp {
                     if !present {
                         continue;
                     }
-                    match (ix.form, self.condensing.as_ref()) {
-                        (QpForm::Condensed, Some(c)) => {
+                    match self.condensing.as_ref() {
+                        Some(c) => {
                             // x_k = Phi_k + sum_{l<k} G_{k-1-l} u_l.
                             for l in 0..k {
                                 for i in 0..nu {
@@ -1041,7 +1029,7 @@ impl MpcQp {
                             }
                             self.b[row] = (bound - sign * c.sphi[(j, k - 1)]) * rs;
                         }
-                        _ => {
+                        None => {
                             for i in (0..nx).filter(|&i| mask[i]) {
                                 self.a_vals[a] = sign * sr.g[i] * sx[i] * rs;
                                 a += 1;

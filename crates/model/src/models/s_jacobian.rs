@@ -19,12 +19,17 @@
 //!    their inputs seeded with the derivatives of step 1: `dp/dw = M`,
 //!    `d(dp/dphi)/dw = dM/dphi`, and so on; the generalized forces, linear in the tyre
 //!    forces and the inputs, on 15-direction duals (13 states, 2 inputs).
-//! 4. **The solve** `wdot = M^-1 F` in `f64`: `d wdot = M^-1 (dF - dM wdot)`, one
-//!    Cholesky factorization for all 15 columns.
+//! 4. **The solve** `wdot = M^-1 F`: `d wdot = M^-1 (dF - dM wdot)`, one LDL'
+//!    factorization ([`mechanics::Ldl`]) for all 15 columns.
 //! 5. **Relaxation** on the 15-direction duals.
 //!
-//! `S::jacobians_by_blocks` is tested against [`super::forward_ad`] and against
-//! central differences at random states (`crates/linearize/tests/jacobian.rs`).
+//! Steps 1, 3 and 4 (the mechanical blocks) are generic over a base scalar: f64 for
+//! S; for S3, whose mechanical part is `m0 + delta m1` (S's and its delta-derivative
+//! at delta = 0), a `Dual64` in that delta, which gives `m0`, `m1` and the
+//! derivatives of both in one run (`S3::jacobians_by_blocks`).
+//!
+//! Both are tested against [`super::forward_ad`] and against central differences at
+//! random states (`crates/linearize/tests/jacobian.rs`).
 
 use super::{Jacobians, S, S3};
 use crate::Scalar;
@@ -190,8 +195,10 @@ impl S {
             self.switches,
         );
 
-        // 4. wdot = M^-1 F and d wdot = M^-1 (dF - dM wdot), column by column.
-        let wd = mechanics::solve_spd(&m, &Vec7::from_fn(|i, _| l[i].re + q[i].re));
+        // 4. wdot = M^-1 F and d wdot = M^-1 (dF - dM wdot): one factorization, a
+        // solve per column.
+        let ldl = mechanics::Ldl::new(&m);
+        let wd = ldl.solve(&Vec7::from_fn(|i, _| l[i].re + q[i].re));
         let mut df = SMatrix::<R, 7, NJ>::zeros();
         for i in 0..7 {
             let (dl, dq) = (l[i].eps.unwrap_generic(Const::<NT>, U1), derivatives(&q[i]));
@@ -207,7 +214,7 @@ impl S {
         }
         let mut dwd = SMatrix::<R, 7, NJ>::zeros();
         for j in 0..NJ {
-            let col = mechanics::solve_spd(&m, &df.column(j).into_owned());
+            let col = ldl.solve(&df.column(j).into_owned());
             dwd.set_column(j, &col);
         }
         MechanicalBlocks {
