@@ -66,6 +66,13 @@ pub struct RunSummary {
     pub estimate: Option<EstimateSummary>,
     /// Fall time (s), null if none.
     pub fall_time_s: Option<f64>,
+    /// No fall, but the roll left the turn's by more than `run.max_roll_deviation`
+    /// or did not come back within 5 deg of it by the end.
+    pub near_fall: bool,
+    /// Largest |phi - the turn's roll| (deg).
+    pub max_roll_deviation_deg: f64,
+    /// |phi - the turn's roll| at the end (deg).
+    pub end_roll_deviation_deg: f64,
     /// Largest |phi| (deg).
     pub peak_abs_phi_deg: f64,
     /// Largest |sigma_x| of the rear tyre.
@@ -189,6 +196,9 @@ pub fn summarize(
         estimator: r.estimator.clone(),
         estimate: estimate_summary(r),
         fall_time_s: r.fall_time,
+        near_fall: r.near_fall,
+        max_roll_deviation_deg: r.max_roll_deviation.to_degrees(),
+        end_roll_deviation_deg: r.end_roll_deviation.to_degrees(),
         peak_abs_phi_deg: r.peak(|s| s.x[PHI]).to_degrees(),
         peak_abs_sigma_x_rear: r.peak(|s| s.signals[sx]),
         peak_abs_alpha_eq_front_deg: r.peak(|s| s.signals[af]).to_degrees(),
@@ -223,9 +233,10 @@ pub struct Entry {
 /// The constant caps of a search, run on a plant.
 #[derive(Debug, Clone)]
 pub struct CapSearch {
-    /// The largest cap that keeps the bike up (N m), with its run.
+    /// The largest cap that keeps the bike up (no fall, no near fall), N m,
+    /// with its run.
     pub best: Option<(f64, ClosedLoopRun)>,
-    /// The smallest cap that falls (N m), with its run.
+    /// The smallest cap that falls or nearly falls (N m), with its run.
     pub smallest_falling: Option<(f64, ClosedLoopRun)>,
 }
 
@@ -251,7 +262,8 @@ pub fn search_caps(
             plant,
             &mut ControllerKind::FixedCap(c).build(),
         )?;
-        let slot = if r.fall_time.is_none() {
+        // "Holds" is neither a fall nor a near fall.
+        let slot = if r.held() {
             out.best
                 .as_ref()
                 .is_none_or(|(b, _)| *b < c)
@@ -267,7 +279,8 @@ pub fn search_caps(
     Ok(out)
 }
 
-/// The largest constant cap (from `caps`, N m) with which `plant` does not fall, and
+/// The largest constant cap (from `caps`, N m) with which `plant` neither falls
+/// nor nearly falls, and
 /// its run; `None` if every cap falls.
 ///
 /// # Errors

@@ -8,7 +8,7 @@ use motodyn::error::Error;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params};
 use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 const SMALL: &str = r#"
@@ -494,10 +494,39 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
 /// (`tests/data/envelope_before.csv`, from commit bd86a34). Without a
 /// `[controller]` section, ideal sensors and the `truth` estimator, every number
 /// but the timings is the same to 1e-9. (The whole campaign, 1350 rows, was
-/// compared once: every field identical.)
+/// compared once: every field identical.) The MPC runs without its
+/// model-error estimate (`mpc.disturbance_time_constant = 0`), as it was then;
+/// the columns added since (`near_fall`, `max_roll_deviation_deg`) are not in
+/// the file.
 #[test]
 fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_parted() {
-    let c = Campaign::load("campaigns/lowside-envelope.toml").unwrap();
+    let dir = tmp("before");
+    std::fs::create_dir_all(&dir).unwrap();
+    let settings = dir.join("mpc-then.toml");
+    let then = motodyn_mpc::settings::MPC_TOML.replace(
+        "disturbance_time_constant = 0.3",
+        "disturbance_time_constant = 0.0",
+    );
+    assert_ne!(then, motodyn_mpc::settings::MPC_TOML);
+    std::fs::write(&settings, then).unwrap();
+    let text = std::fs::read_to_string("campaigns/lowside-envelope.toml")
+        .unwrap()
+        .replace(
+            "settings = \"mpc\"",
+            &format!("settings = \"{}\"\nlabel = \"LABEL\"", settings.display()),
+        );
+    // The MPC, then the LQR, under their shipped labels.
+    let mut text = text;
+    for name in ["mpc", "lqr"] {
+        let i = text.find("label = \"LABEL\"").unwrap();
+        text.replace_range(
+            i..i + "label = \"LABEL\"".len(),
+            &format!("label = \"{name}\""),
+        );
+    }
+    assert!(!text.contains("LABEL"));
+    let c = Campaign::from_toml_str(&text, "lowside-envelope.toml", Some(Path::new("campaigns")))
+        .unwrap();
     let mut want = csv::Reader::from_path("tests/data/envelope_before.csv").unwrap();
     let header = want.headers().unwrap().clone();
     let want: Vec<csv::StringRecord> = want.records().map(|r| r.unwrap()).collect();
@@ -507,12 +536,11 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
     for &k in &cases {
         rows.extend(run_case(&c, k).unwrap());
     }
-    let dir = tmp("before");
-    std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("results.csv");
     report::write_csv(&c, &rows, &path).unwrap();
     let mut got = csv::Reader::from_path(&path).unwrap();
-    assert_eq!(got.headers().unwrap(), &header);
+    let got_header = got.headers().unwrap().clone();
+    let column = |name: &str| got_header.iter().position(|h| h == name).unwrap();
     let got: Vec<csv::StringRecord> = got.records().map(|r| r.unwrap()).collect();
     assert_eq!(got.len(), want.len());
     for (g, w) in got.iter().zip(&want) {
@@ -520,14 +548,15 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
             if name.ends_with("_ms") || name == "compute_s" {
                 continue;
             }
-            match (g[i].parse::<f64>(), w[i].parse::<f64>()) {
+            let gi = &g[column(name)];
+            match (gi.parse::<f64>(), w[i].parse::<f64>()) {
                 (Ok(a), Ok(b)) => assert!(
                     (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
                     "case {} {} {name}: {a} vs {b}",
                     &w[0],
                     &w[6]
                 ),
-                _ => assert_eq!(&g[i], &w[i], "case {} {name}", &w[0]),
+                _ => assert_eq!(gi, &w[i], "case {} {name}", &w[0]),
             }
         }
     }

@@ -11,12 +11,15 @@ use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext,
 use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::settings::MpcSettings;
 
-const FIELDS: [&str; 23] = [
+const FIELDS: [&str; 26] = [
     "plant",
     "controller",
     "prediction_model",
     "cap_nm",
     "fall_time_s",
+    "near_fall",
+    "max_roll_deviation_deg",
+    "end_roll_deviation_deg",
     "peak_abs_phi_deg",
     "peak_abs_sigma_x_rear",
     "peak_abs_alpha_eq_front_deg",

@@ -38,7 +38,8 @@
 //! Truth and belief: without a `[controller]` section in the scenario, these axes
 //! change the plant and the controllers' nominal model together (omniscient
 //! controllers, as before). With one, they change the plant alone, and
-//! `controller.road_friction` (the friction scale the controllers assume) and
+//! `controller.road_friction` (the friction scale the controllers assume),
+//! `controller.mass_scale`, `controller.cornering_stiffness_scale` and
 //! `controller.params.*` (their nominal parameters) change the belief; an axis
 //! under `controller.` adds the section to a base scenario without one. The best
 //! cap in hindsight always knows the truth.
@@ -106,6 +107,10 @@ pub enum ControllerEntry {
         /// "mpc" (the shipped `scenarios/mpc.toml`) or a path.
         #[serde(default = "shipped_mpc")]
         settings: String,
+        /// Its name in results and maps (default "mpc" with the shipped
+        /// settings, else `mpc_<index>`).
+        #[serde(default)]
+        label: Option<String>,
     },
     /// The LQR (weights from an MPC settings file).
     Lqr {
@@ -115,6 +120,10 @@ pub enum ControllerEntry {
         /// Re-designed every step (`true`) or once at the trim.
         #[serde(default)]
         scheduled: bool,
+        /// Its name in results and maps (default "lqr" / "lqr_scheduled" with
+        /// the shipped settings, else with `_<index>`).
+        #[serde(default)]
+        label: Option<String>,
     },
 }
 
@@ -336,9 +345,11 @@ impl Campaign {
                     caps.sort_by(f64::total_cmp);
                     controllers.push(("best_cap".to_string(), CampaignController::BestCap(caps)));
                 }
-                ControllerEntry::Mpc { settings } => {
+                ControllerEntry::Mpc { settings, label } => {
                     let s = load_settings(settings, base, origin, &format!("{field}.settings"))?;
-                    let label = if settings == "mpc" {
+                    let label = if let Some(l) = label {
+                        l.clone()
+                    } else if settings == "mpc" {
                         "mpc".to_string()
                     } else {
                         format!("mpc_{i}")
@@ -351,6 +362,7 @@ impl Campaign {
                 ControllerEntry::Lqr {
                     settings,
                     scheduled,
+                    label,
                 } => {
                     let s = load_settings(settings, base, origin, &format!("{field}.settings"))?;
                     let sched = if *scheduled {
@@ -359,7 +371,9 @@ impl Campaign {
                         Schedule::Fixed
                     };
                     let name = if *scheduled { "lqr_scheduled" } else { "lqr" };
-                    let label = if settings == "mpc" {
+                    let label = if let Some(l) = label {
+                        l.clone()
+                    } else if settings == "mpc" {
                         name.to_string()
                     } else {
                         format!("{name}_{i}")
@@ -781,7 +795,7 @@ pub fn apply(
             }
             let mut n: Params =
                 serde_json::from_value(nj).map_err(|e| format!("controller.params: {e}"))?;
-            n.scale_friction(b.road_friction);
+            b.scale(&mut n);
             n.validate()
                 .map_err(|e| format!("controller.params: {e}"))?;
             n

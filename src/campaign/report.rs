@@ -44,6 +44,8 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             "outcome",
             "cap_nm",
             "fall_time_s",
+            "near_fall",
+            "max_roll_deviation_deg",
             "brake_impulse_ratio",
             "peak_abs_phi_deg",
             "peak_abs_alpha_eq_front_deg",
@@ -72,6 +74,8 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             r.outcome.name().to_string(),
             num(r.cap_nm),
             num(r.fall_time_s),
+            r.near_fall.map_or(String::new(), |b| b.to_string()),
+            num(r.max_roll_deviation_deg),
             num(r.brake_impulse_ratio),
             num(r.peak_abs_phi_deg),
             num(r.peak_abs_alpha_eq_front_deg),
@@ -114,6 +118,9 @@ pub struct ControllerSummary {
     pub outcomes: BTreeMap<String, usize>,
     /// Cases where it fell.
     pub falls: usize,
+    /// Cases where it nearly fell (no fall, but the roll left the turn's by more
+    /// than `run.max_roll_deviation` or did not come back within 5 deg).
+    pub near_falls: usize,
     /// Falls in cases where the rider alone falls too (null without a rider).
     pub falls_where_rider_falls: Option<usize>,
     /// Cases where the rider alone falls and this controller keeps the bike up.
@@ -139,8 +146,10 @@ pub struct ControllerSummary {
 pub struct AgainstBestCap {
     /// Cases where some cap keeps the bike up.
     pub feasible: usize,
-    /// Of those, cases where this controller falls (or fails).
+    /// Of those, cases where this controller falls, nearly falls or fails.
     pub falls_where_a_cap_holds: usize,
+    /// Of those, cases where it nearly falls.
+    pub near_falls_where_a_cap_holds: usize,
     /// Of those, cases where it brakes at least as much as the best cap, to
     /// within 0.02 of brake ratio.
     pub at_least_best_cap: usize,
@@ -226,6 +235,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 cases: mine.len(),
                 outcomes,
                 falls: mine.values().filter(|r| r.fell()).count(),
+                near_falls: mine.values().filter(|r| r.nearly_fell()).count(),
                 falls_where_rider_falls: rider.map(|_| {
                     mine.values()
                         .filter(|r| r.fell() && rider_fell(r.case))
@@ -252,8 +262,12 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                         .filter(|r| r.held() && r.cap_nm.is_some())
                         .collect();
                     let mut fails = 0;
+                    let mut near = 0;
                     let mut at_least = 0;
                     for f in &feasible {
+                        if mine.get(&f.case).is_some_and(|r| r.nearly_fell()) {
+                            near += 1;
+                        }
                         match mine.get(&f.case) {
                             Some(r) if r.held() => {
                                 let (a, b) = (r.brake_impulse_ratio, f.brake_impulse_ratio);
@@ -269,6 +283,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                     AgainstBestCap {
                         feasible: feasible.len(),
                         falls_where_a_cap_holds: fails,
+                        near_falls_where_a_cap_holds: near,
                         at_least_best_cap: at_least,
                         fraction: (!feasible.is_empty())
                             .then(|| at_least as f64 / feasible.len() as f64),
@@ -320,6 +335,7 @@ pub fn summary_table(s: &Summary) -> String {
         "controller",
         "cases",
         "falls",
+        "near falls",
         "prevented",
         "no turn",
         "errors",
@@ -336,6 +352,7 @@ pub fn summary_table(s: &Summary) -> String {
             c.controller.clone(),
             c.cases.to_string(),
             c.falls.to_string(),
+            c.near_falls.to_string(),
             c.falls_prevented.map_or("-".into(), |v| v.to_string()),
             o(c, "no_turn").to_string(),
             (o(c, "sim_error") + o(c, "controller_error")).to_string(),
@@ -344,8 +361,11 @@ pub fn summary_table(s: &Summary) -> String {
             }),
             c.against_best_cap.as_ref().map_or("-".into(), |b| {
                 format!(
-                    "{}/{} >= cap-0.02, {} falls",
-                    b.at_least_best_cap, b.feasible, b.falls_where_a_cap_holds
+                    "{}/{} >= cap-0.02, {} falls ({} near)",
+                    b.at_least_best_cap,
+                    b.feasible,
+                    b.falls_where_a_cap_holds,
+                    b.near_falls_where_a_cap_holds
                 )
             }),
             c.worst_peak_roll_deg
@@ -456,7 +476,7 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                                 .filter(|r| r.outcome == Outcome::Ok)
                                 .collect();
                             falls.push((!ok.is_empty()).then(|| {
-                                ok.iter().filter(|r| r.fell()).count() as f64 / ok.len() as f64
+                                ok.iter().filter(|r| !r.held()).count() as f64 / ok.len() as f64
                             }));
                             let mut rs: Vec<f64> = ok
                                 .iter()
@@ -470,7 +490,7 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                     let show =
                         |p: &str, v: &[f64]| v.iter().map(|x| shown(p, *x)).collect::<Vec<f64>>();
                     let base = Heatmap {
-                        title: title("fraction of cases that fall"),
+                        title: title("fraction of cases that fall or nearly fall"),
                         x_label: axis_label(&m.x),
                         y_label: axis_label(&m.y),
                         x: show(&m.x, &xs),
@@ -479,7 +499,7 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                         empty_label: "no turn".into(),
                         range: (0.0, 1.0),
                         scale: Scale::Risk,
-                        bar_label: "falls".into(),
+                        bar_label: "falls and near falls".into(),
                     };
                     written.extend(base.write(&maps.join(format!("{stem}_outcome")))?);
                     let ratio = Heatmap {
@@ -509,7 +529,7 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                         size: 5,
                     };
                     let fig = Figure::new(
-                        title("green holds, red falls, grey no turn, black error"),
+                        title("green holds, red falls or nearly falls, grey no turn, black error"),
                         axis_label(&m.x),
                     )
                     .panel(Panel::new(axis_label(&m.y)).markers(markers));

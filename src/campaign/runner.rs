@@ -67,6 +67,13 @@ pub struct Row {
     pub cap_nm: Option<f64>,
     /// Fall time (s), null if none.
     pub fall_time_s: Option<f64>,
+    /// No fall, but the roll left the turn's by more than `run.max_roll_deviation`
+    /// or did not come back within 5 deg of it (null if the run failed).
+    #[serde(default)]
+    pub near_fall: Option<bool>,
+    /// Largest |phi - the turn's roll| (deg).
+    #[serde(default)]
+    pub max_roll_deviation_deg: Option<f64>,
     /// Applied over demanded brake impulse in the braking window.
     pub brake_impulse_ratio: Option<f64>,
     /// Largest |phi| (deg).
@@ -90,9 +97,13 @@ pub struct Row {
 }
 
 impl Row {
-    /// Whether the bike stayed up (an `ok` row without a fall).
+    /// Whether the bike stayed up (an `ok` row without a fall or a near fall).
     pub fn held(&self) -> bool {
-        self.outcome == Outcome::Ok && self.fall_time_s.is_none()
+        self.outcome == Outcome::Ok && self.fall_time_s.is_none() && self.near_fall != Some(true)
+    }
+    /// Whether the bike nearly fell (an `ok` row with a near fall).
+    pub fn nearly_fell(&self) -> bool {
+        self.outcome == Outcome::Ok && self.near_fall == Some(true)
     }
     /// Whether the bike fell (an `ok` row with a fall).
     pub fn fell(&self) -> bool {
@@ -130,6 +141,8 @@ fn row_of(
         error: None,
         cap_nm: None,
         fall_time_s: None,
+        near_fall: None,
+        max_roll_deviation_deg: None,
         brake_impulse_ratio: None,
         peak_abs_phi_deg: None,
         peak_abs_alpha_eq_front_deg: None,
@@ -150,6 +163,8 @@ fn row_of(
             let s = summarize(&run, None, cap);
             row.cap_nm = cap;
             row.fall_time_s = s.fall_time_s;
+            row.near_fall = Some(s.near_fall);
+            row.max_roll_deviation_deg = Some(s.max_roll_deviation_deg);
             row.brake_impulse_ratio = s.brake_impulse_ratio;
             row.peak_abs_phi_deg = Some(s.peak_abs_phi_deg);
             row.peak_abs_alpha_eq_front_deg = Some(s.peak_abs_alpha_eq_front_deg);
@@ -177,12 +192,8 @@ fn run_controller(
                 motodyn_mpc::builtin::ControllerKind::FixedCap(c) => Some(*c),
                 _ => None,
             };
-            let mut c = kind.build();
-            let full = Knowledge::FullState;
-            Ok((
-                run_believing(scenario, truth, nominal, plant, &mut c, full)?,
-                cap,
-            ))
+            // With the estimator its settings name (the full state without one).
+            Ok((kind.run(scenario, truth, nominal, plant)?, cap))
         }
         CampaignController::Custom(make) => Ok((
             run_believing(

@@ -216,6 +216,38 @@ impl Params {
         self.magic_formula.dy *= k;
     }
 
+    /// Scale the total mass by `k` with its distribution kept: both frames'
+    /// masses and inertias (`mr`, `mf`, `irx`, `iry`, `irz`, `crxz`, `ifx`,
+    /// `ify`, `ifz`) and the static loads `zr`, `zf`, which are weights. The
+    /// wheels' spin inertias stay (a heavier rider does not change the wheels).
+    /// A scenario's `controller.mass_scale`.
+    pub fn scale_mass(&mut self, k: f64) {
+        let m = &mut self.mass;
+        for v in [
+            &mut m.mr,
+            &mut m.mf,
+            &mut m.irx,
+            &mut m.iry,
+            &mut m.irz,
+            &mut m.crxz,
+            &mut m.ifx,
+            &mut m.ify,
+            &mut m.ifz,
+        ] {
+            *v *= k;
+        }
+        self.loads.zr *= k;
+        self.loads.zf *= k;
+    }
+
+    /// Scale both tyres' cornering stiffness `c_alpha` by `k` (the magic
+    /// formula's `By` follows it; the camber stiffness stays). A scenario's
+    /// `controller.cornering_stiffness_scale`.
+    pub fn scale_cornering_stiffness(&mut self, k: f64) {
+        self.rear_tyre.c_alpha *= k;
+        self.front_tyre.c_alpha *= k;
+    }
+
     /// The parameters as TOML text (round-trips through [`Params::from_toml_str`]).
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).expect("Params serializes to TOML")

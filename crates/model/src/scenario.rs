@@ -159,10 +159,28 @@ pub struct Belief {
     /// `road.friction` scales the plant's. Default 1.0.
     #[serde(default = "unit_friction")]
     pub road_friction: f64,
+    /// A scale on the nominal set's total mass ([`Params::scale_mass`]: both
+    /// frames' masses, inertias and static loads). Default 1.0.
+    #[serde(default = "unit_friction")]
+    pub mass_scale: f64,
+    /// A scale on the nominal set's cornering stiffnesses
+    /// ([`Params::scale_cornering_stiffness`]). Default 1.0.
+    #[serde(default = "unit_friction")]
+    pub cornering_stiffness_scale: f64,
 }
 
 fn unit_friction() -> f64 {
     1.0
+}
+
+impl Belief {
+    /// Apply the section's scales to a nominal set: friction, total mass,
+    /// cornering stiffness.
+    pub fn scale(&self, p: &mut Params) {
+        p.scale_friction(self.road_friction);
+        p.scale_mass(self.mass_scale);
+        p.scale_cornering_stiffness(self.cornering_stiffness_scale);
+    }
 }
 
 impl Default for Belief {
@@ -170,6 +188,8 @@ impl Default for Belief {
         Self {
             params: None,
             road_friction: 1.0,
+            mass_scale: 1.0,
+            cornering_stiffness_scale: 1.0,
         }
     }
 }
@@ -192,6 +212,19 @@ pub struct Run {
     pub atol: f64,
     /// Largest step (s).
     pub h_max: f64,
+    /// A run that does not fall is a near fall when its roll leaves the turn's
+    /// roll by more than this (rad), or is not back within
+    /// [`NEAR_FALL_END_BAND`] of it at the end. Optional, default 20 deg.
+    #[serde(default = "d_max_roll_deviation")]
+    pub max_roll_deviation: f64,
+}
+
+/// A run that does not fall must end within this of the turn's roll (rad, 5
+/// deg), or it is a near fall.
+pub const NEAR_FALL_END_BAND: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+fn d_max_roll_deviation() -> f64 {
+    20f64.to_radians()
 }
 
 fn bad(field: &'static str, value: f64, rule: &'static str) -> ModelError {
@@ -343,6 +376,11 @@ impl Scenario {
         positive("actuators.tau_add_rate_max", a.tau_add_rate_max)?;
         if let Some(b) = &self.controller {
             positive("controller.road_friction", b.road_friction)?;
+            positive("controller.mass_scale", b.mass_scale)?;
+            positive(
+                "controller.cornering_stiffness_scale",
+                b.cornering_stiffness_scale,
+            )?;
         }
         if let Some(s) = &self.sensors {
             s.validate()?;
@@ -353,6 +391,7 @@ impl Scenario {
         positive("run.rtol", r.rtol)?;
         positive("run.atol", r.atol)?;
         positive("run.h_max", r.h_max)?;
+        positive("run.max_roll_deviation", r.max_roll_deviation)?;
         if !(r.fall_angle.is_finite()
             && r.fall_angle > 0.0
             && r.fall_angle <= std::f64::consts::FRAC_PI_2)
@@ -387,7 +426,8 @@ impl Scenario {
     /// `plant` itself without a `[controller]` section; with one, its parameter
     /// set (the scenario's own if it names none, as in the file: axes that vary
     /// the plant do not reach it) with `dx` and `dy` scaled by its
-    /// `road_friction`.
+    /// `road_friction`, its mass scaled by `mass_scale` and its cornering
+    /// stiffnesses by `cornering_stiffness_scale`.
     ///
     /// # Errors
     /// The nominal set cannot be read or does not validate.
@@ -396,7 +436,7 @@ impl Scenario {
             None => Ok(plant.clone()),
             Some(b) => {
                 let mut p = self.belief_base_params()?;
-                p.scale_friction(b.road_friction);
+                b.scale(&mut p);
                 p.validate()?;
                 Ok(p)
             }

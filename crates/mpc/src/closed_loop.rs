@@ -142,6 +142,14 @@ impl Clamps {
 /// A closed-loop run.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopRun {
+    /// Largest |phi - the turn's roll| (rad).
+    pub max_roll_deviation: f64,
+    /// |phi - the turn's roll| at the end (rad).
+    pub end_roll_deviation: f64,
+    /// No fall, but the roll left the turn's by more than the scenario's
+    /// `run.max_roll_deviation`, or did not come back within 5 deg of it by the
+    /// end.
+    pub near_fall: bool,
     /// Plant model name.
     pub plant: &'static str,
     /// Controller name.
@@ -558,7 +566,16 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
     if fall_time.is_none() {
         samples.push(record(t, &x, pose, z, &law, last_estimate));
     }
+    let off = |s: &Sample| (s.x[PHI] - trim.roll).abs();
+    let max_roll_deviation = samples.iter().map(off).fold(0.0, f64::max);
+    let end_roll_deviation = samples.last().map_or(0.0, off);
+    let near_fall = fall_time.is_none()
+        && (max_roll_deviation > scenario.run.max_roll_deviation
+            || end_roll_deviation > motodyn_model::scenario::NEAR_FALL_END_BAND);
     Ok(ClosedLoopRun {
+        max_roll_deviation,
+        end_roll_deviation,
+        near_fall,
         plant: plant.name(),
         controller: name,
         trim,
@@ -603,6 +620,11 @@ fn check_estimate(e: &Estimate) -> std::result::Result<(), String> {
 }
 
 impl ClosedLoopRun {
+    /// The bike stayed up: no fall and no near fall.
+    pub fn held(&self) -> bool {
+        self.fall_time.is_none() && !self.near_fall
+    }
+
     /// Applied over demanded brake impulse between `from` and `to` (s), trapezoidal
     /// over the samples.
     pub fn brake_impulse_ratio(&self, from: f64, to: f64) -> Option<f64> {

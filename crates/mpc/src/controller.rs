@@ -75,9 +75,15 @@ pub struct LoopContext<'a> {
 }
 
 impl LoopContext<'_> {
-    /// The turn the rider regulates about, as the controller believes it.
+    /// The turn the rider regulates about, as the controller believes it: the
+    /// believed trim's, at the scenario's roll (the rider's intent, which the
+    /// real rider's integrator holds). The two differ only where the nominal
+    /// model cannot hold the scenario's roll and the trim is its turn at the
+    /// largest roll it holds.
     pub fn turn(&self) -> TurnReference {
-        self.trim.reference()
+        let mut t = self.trim.reference();
+        t.phi = self.scenario.turn.roll;
+        t
     }
     /// The rider's steering law (about the believed turn).
     pub fn rider(&self) -> RiderLaw {

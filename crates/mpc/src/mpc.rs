@@ -19,7 +19,7 @@ use crate::controller::{
 };
 use crate::error::Result;
 use crate::prediction::{
-    ND, NV, NXA, Prediction, V_SCALE, V_TAU, V_TRW, XA_SCALE, discretize_fixed,
+    Linearized, ND, NV, NXA, Prediction, V_SCALE, V_TAU, V_TRW, XA_SCALE, discretize_fixed,
 };
 use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
 use crate::settings::MpcSettings;
@@ -65,6 +65,18 @@ pub struct Mpc<B> {
     plan: Vec<[f64; NV]>,
     plan_valid: bool,
     plan_age: usize,
+    /// The model-error estimate added to the prediction's drift.
+    disturbance: SVector<f64, NXA>,
+    /// The last step's state and the prediction model's drift there with the
+    /// inputs it decided.
+    previous: Option<(SVector<f64, NXA>, SVector<f64, NXA>)>,
+    /// The prediction model's parameters at friction scale 1.
+    nominal: motodyn_model::Params,
+    /// Friction scales now in use: prediction model, bounds.
+    friction: (f64, f64),
+    /// The front slip-angle bound is never below this (rad): the nominal
+    /// trim's `|alpha_eq,f|` plus `bounds.alpha_eq_front_margin`.
+    alpha_floor: f64,
 }
 
 impl<B> std::fmt::Debug for Mpc<B> {
@@ -81,15 +93,66 @@ impl<B: Bike> Mpc<B> {
     pub fn new(settings: MpcSettings, prediction: Prediction<B>) -> Self {
         let horizon = settings.mpc.horizon;
         Self {
-            settings,
-            prediction,
             qp: None,
             data: Self::empty_data(),
             last: [0.0; NV],
             plan: vec![[0.0; NV]; horizon],
             plan_valid: false,
             plan_age: 0,
+            disturbance: SVector::zeros(),
+            previous: None,
+            nominal: prediction.bike.bike().params().clone(),
+            friction: (1.0, 1.0),
+            alpha_floor: 0.0,
+            settings,
+            prediction,
         }
+    }
+
+    /// The front slip-angle bound is never below `floor` (rad).
+    pub fn with_alpha_floor(mut self, floor: f64) -> Self {
+        self.alpha_floor = floor;
+        self
+    }
+
+    /// The friction scales in use: `(prediction model, bounds)`.
+    pub fn friction(&self) -> (f64, f64) {
+        self.friction
+    }
+
+    /// Take an estimate of the road's friction (a scale on the nominal, with its
+    /// standard deviation; `None`: the nominal) for the next steps, as the
+    /// settings' `[friction]` say ([`crate::settings::FrictionUse::scales`]).
+    /// The prediction model is rebuilt when its scale moves by more than 0.002.
+    ///
+    /// # Errors
+    /// The scaled parameters do not validate (not for a scale in [0.2, 3]).
+    pub fn set_friction(&mut self, estimate: Option<crate::estimator::Friction>) -> Result<()> {
+        let (mu, low) = self.settings.friction.scales(estimate);
+        if (mu - self.friction.0).abs() > 0.002 {
+            let mut p = self.nominal.clone();
+            p.scale_friction(mu);
+            self.prediction.bike = self.prediction.bike.with_params(p)?;
+            self.friction.0 = mu;
+            // The model-error estimate is relative to the model: keep the
+            // corrected drift at the last state (model plus disturbance) as it
+            // was, so that only what the new friction changes elsewhere (the
+            // slopes, the force peaks) is new.
+            if let Some((x_prev, f_prev)) = &mut self.previous {
+                let v = SVector::<f64, NV>::from(self.last);
+                let f_new = self.prediction.rhs(x_prev, &v);
+                self.disturbance += *f_prev - f_new;
+                *f_prev = f_new;
+            }
+        }
+        self.friction.1 = low;
+        Ok(())
+    }
+
+    /// The model-error estimate (the disturbance added to the prediction's
+    /// drift, per prediction state).
+    pub fn disturbance(&self) -> &SVector<f64, NXA> {
+        &self.disturbance
     }
 
     /// The QP, once built (after the first step).
@@ -104,20 +167,22 @@ impl<B: Bike> Mpc<B> {
 
     /// The QP data of one step, written into `d` (its vectors keep their sizes, so
     /// nothing is allocated after the first step).
+    /// `linearized` is the prediction model's at `xa` and the last input, and
+    /// `alpha_max` the front slip-angle bound of this step.
     fn update_data(
-        settings: &MpcSettings,
-        prediction: &Prediction<B>,
-        last: &[f64; NV],
-        d: &mut QpData,
+        &mut self,
         xa: &SVector<f64, NXA>,
         demand: f64,
+        linearized: &Linearized,
+        alpha_max: f64,
     ) {
-        let s = settings;
+        let (s, prediction, last) = (&self.settings, &self.prediction, &self.last);
+        let d = &mut self.data;
         let h = s.mpc.prediction_step;
         let v0 = SVector::<f64, NV>::from(*last);
-        let (f0, a, b) = prediction.linearize(xa, &v0);
-        let c = f0 - a * xa - b * v0;
-        let e = discretize_fixed(&a, &b, &c, h);
+        let (f0, a, b) = linearized;
+        let c = f0 + self.disturbance - a * xa - b * v0;
+        let e = discretize_fixed(a, b, &c, h);
         d.ad.copy_from(&e.fixed_view::<NXA, NXA>(0, 0));
         d.bd.copy_from(&e.fixed_view::<NXA, NV>(0, NXA));
         d.cd.copy_from(&e.fixed_view::<NXA, 1>(0, ND));
@@ -156,8 +221,8 @@ impl<B: Bike> Mpc<B> {
         d.rate[0] = bd.tau_add_rate_max * h;
         let soft = &mut d.soft;
         soft[0].g.copy_from_slice(&g_alpha);
-        soft[0].lo = -bd.alpha_eq_front_max - alpha_off;
-        soft[0].hi = bd.alpha_eq_front_max - alpha_off;
+        soft[0].lo = -alpha_max - alpha_off;
+        soft[0].hi = alpha_max - alpha_off;
         soft[0].scale = 0.1;
         soft[1].g.copy_from_slice(&g_lam);
         soft[1].lo = bd.lambda_rear_min - lam_off;
@@ -170,6 +235,40 @@ impl<B: Bike> Mpc<B> {
         soft[2].scale = 0.1;
         d.rho1 = bd.slack_linear;
         d.rho2 = bd.slack_quadratic;
+    }
+
+    /// Update the model-error estimate from the state now and the last step's.
+    ///
+    /// Over the last control period `T` the state went from `x_prev` to `xa`; the
+    /// prediction model (without the disturbance) said it would move at
+    /// `f(x_prev, u)` at the start and `f(xa, u)` at the end, `u` the inputs
+    /// decided then (`f0`, since the linearization point is the last input). The
+    /// residual `(xa - x_prev) / T - (f(x_prev, u) + f(xa, u)) / 2` (trapezoid)
+    /// is what the model gets wrong; its low-pass with the settings' time
+    /// constant is the disturbance. At a state the plant holds steady and the
+    /// nominal model does not (a road less grippy than believed, a heavier
+    /// bike), it converges to minus the nominal model's drift there, so the
+    /// prediction no longer sees a motion that is not happening.
+    fn update_disturbance(&mut self, xa: &SVector<f64, NXA>, f0: &SVector<f64, NXA>) {
+        let tc = self.settings.mpc.disturbance_time_constant;
+        if tc <= 0.0 {
+            return;
+        }
+        let Some((x_prev, f_prev)) = &self.previous else {
+            // The first step: the loop starts in a steady turn
+            // ([`crate::controller::LoopContext`]), so whatever drift the model
+            // predicts there is its error.
+            if f0.iter().all(|f| f.is_finite()) {
+                self.disturbance = -f0;
+            }
+            return;
+        };
+        let period = self.settings.period();
+        let residual = (xa - x_prev) / period - (f_prev + f0) * 0.5;
+        if residual.iter().all(|r| r.is_finite()) {
+            let a = period / (tc + period);
+            self.disturbance += (residual - self.disturbance) * a;
+        }
     }
 
     /// QP data of the right sizes, to be filled by `update_data`.
@@ -242,14 +341,13 @@ impl<B: Bike> Mpc<B> {
     pub fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         let start = Instant::now();
         let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { x[i] } else { z });
-        Self::update_data(
-            &self.settings,
-            &self.prediction,
-            &self.last,
-            &mut self.data,
-            &xa,
-            demand,
-        );
+        let v0 = SVector::<f64, NV>::from(self.last);
+        let lin = self.prediction.linearize(&xa, &v0);
+        // The model error as seen over the last period, then this step's QP.
+        self.update_disturbance(&xa, &lin.0);
+        let alpha_max =
+            (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(self.alpha_floor);
+        self.update_data(&xa, demand, &lin, alpha_max);
         let t_qp = Instant::now();
         if self.qp.is_none() {
             self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
@@ -288,6 +386,10 @@ impl<B: Bike> Mpc<B> {
         let m = self.settings.bounds.tau_add_max;
         tau = tau.clamp(-m, m);
         self.last = [trw, tau];
+        // The drift at this state with the inputs now decided (the model is
+        // affine in them), for the next step's model-error estimate.
+        let dv = SVector::<f64, NV>::new(trw, tau) - v0;
+        self.previous = Some((xa, lin.0 + lin.2 * dv));
         Ok(Decision {
             trw_cmd: trw,
             tau_add: tau,
@@ -321,11 +423,15 @@ pub fn status_name(s: SolverStatus) -> &'static str {
 /// An [`Mpc`] over any of the prediction models, behind one type.
 trait MpcStep {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision>;
+    fn set_friction(&mut self, estimate: Option<crate::estimator::Friction>) -> Result<()>;
 }
 
 impl<B: Bike> MpcStep for Mpc<B> {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         Mpc::step(self, x, z, demand)
+    }
+    fn set_friction(&mut self, estimate: Option<crate::estimator::Friction>) -> Result<()> {
+        Mpc::set_friction(self, estimate)
     }
 }
 
@@ -372,16 +478,21 @@ impl Controller for MpcController {
 
     fn reset(&mut self, ctx: &LoopContext<'_>) -> std::result::Result<(), ControllerError> {
         let (p, s, turn) = (ctx.params.clone(), ctx.scenario, ctx.turn());
-        let mut settings = self.settings.clone();
-        if let Some(margin) = settings.bounds.alpha_eq_front_margin {
-            let at_trim = S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs();
-            let b = &mut settings.bounds;
-            b.alpha_eq_front_max = b.alpha_eq_front_max.max(at_trim + margin);
-        }
+        let settings = self.settings.clone();
+        let floor = match settings.bounds.alpha_eq_front_margin {
+            Some(margin) => S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs() + margin,
+            None => 0.0,
+        };
         self.inner = Some(match settings.mpc.prediction_model {
-            ModelKind::S2 => Box::new(Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn))),
-            ModelKind::S => Box::new(Mpc::new(settings, Prediction::new(S::new(p)?, s, turn))),
-            _ => Box::new(Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn))),
+            ModelKind::S2 => Box::new(
+                Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn)).with_alpha_floor(floor),
+            ),
+            ModelKind::S => Box::new(
+                Mpc::new(settings, Prediction::new(S::new(p)?, s, turn)).with_alpha_floor(floor),
+            ),
+            _ => Box::new(
+                Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn)).with_alpha_floor(floor),
+            ),
         });
         Ok(())
     }
@@ -392,6 +503,7 @@ impl Controller for MpcController {
             .as_mut()
             .ok_or("the MPC was stepped before reset")?;
         let e = &obs.estimate;
+        m.set_friction(e.friction)?;
         let d = m.step(&e.x, e.rider_integrator, obs.brake_demand)?;
         Ok(Command {
             trw: Some(d.trw_cmd),

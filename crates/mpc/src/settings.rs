@@ -29,6 +29,70 @@ pub struct MpcSettings {
     /// What the controller reads (optional section; the full state if absent).
     #[serde(default)]
     pub estimator: EstimatorSettings,
+    /// How the MPC uses an estimate of the road's friction (optional section;
+    /// these defaults if absent).
+    #[serde(default)]
+    pub friction: FrictionUse,
+}
+
+/// `[friction]`: the MPC and an estimated friction scale.
+///
+/// With an estimate `mu +- sd` (a scale on the nominal friction) the MPC weighs
+/// it by what it knows, `w = clamp(1 - (sd / no_information_sd)^2, 0, 1)`: its
+/// prediction model runs at `1 + w (mu - 1)` (the nominal when the estimate is
+/// no better than the prior), and its front slip-angle bound at the lower
+/// confidence limit `1 + w (mu - 1) - confidence sd` (the lateral force peaks at
+/// a slip angle proportional to the friction: `By = C_alpha / (|Z| Cy Dy)`).
+/// Without an estimate (the full state, an estimator without friction) or with
+/// `use_estimate = false`: the nominal friction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionUse {
+    /// Use the estimator's friction scale (default true).
+    #[serde(default = "d_true")]
+    pub use_estimate: bool,
+    /// Standard deviations below the weighed estimate for the bounds (default 1).
+    #[serde(default = "d_confidence")]
+    pub confidence: f64,
+    /// An estimate with this standard deviation or more is no information
+    /// (default 0.1, the filter's prior).
+    #[serde(default = "d_friction_sd")]
+    pub no_information_sd: f64,
+}
+
+fn d_true() -> bool {
+    true
+}
+fn d_confidence() -> f64 {
+    1.0
+}
+
+impl Default for FrictionUse {
+    fn default() -> Self {
+        Self {
+            use_estimate: true,
+            confidence: d_confidence(),
+            no_information_sd: d_friction_sd(),
+        }
+    }
+}
+
+impl FrictionUse {
+    /// The friction scales `(prediction, bounds)` for an estimate (`None`: the
+    /// nominal, `(1, 1)`).
+    pub fn scales(&self, estimate: Option<crate::estimator::Friction>) -> (f64, f64) {
+        match estimate.filter(|f| self.use_estimate && f.scale.is_finite() && f.sd.is_finite()) {
+            None => (1.0, 1.0),
+            Some(f) => {
+                let sd = f.sd.abs();
+                let r = sd / self.no_information_sd;
+                let w = (1.0 - r * r).clamp(0.0, 1.0);
+                let mu = (1.0 + w * (f.scale - 1.0)).clamp(0.2, 3.0);
+                let low = (mu - self.confidence * sd).clamp(0.2, mu);
+                (mu, low)
+            }
+        }
+    }
 }
 
 /// Which estimator a controller reads.
@@ -149,6 +213,16 @@ pub struct Timing {
     pub prediction_step: f64,
     /// Prediction model: "s3", "s2" or "s".
     pub prediction_model: ModelKind,
+    /// Time constant (s) of the model-error estimate (offset-free MPC): the
+    /// prediction adds a constant disturbance, the low-passed difference between
+    /// how the state moved over the last control period and how the prediction
+    /// model said it would. 0 turns it off. Optional, default 0.3 s.
+    #[serde(default = "d_disturbance_tc")]
+    pub disturbance_time_constant: f64,
+}
+
+fn d_disturbance_tc() -> f64 {
+    0.3
 }
 
 /// Cost tolerances (a deviation of one tolerance costs 1).
@@ -275,6 +349,13 @@ impl MpcSettings {
                 "must be s3, s2 or s (a 13-state model)",
             ));
         }
+        if !(m.disturbance_time_constant.is_finite() && m.disturbance_time_constant >= 0.0) {
+            return Err(bad(
+                "mpc.disturbance_time_constant",
+                m.disturbance_time_constant,
+                "must be finite and not negative (s; 0 turns it off)",
+            ));
+        }
         let t = &self.tolerances;
         for (f, v) in [
             ("tolerances.roll", t.roll),
@@ -317,6 +398,15 @@ impl MpcSettings {
         ] {
             positive(f, v)?;
         }
+        let f = &self.friction;
+        if !(f.confidence.is_finite() && f.confidence >= 0.0) {
+            return Err(bad(
+                "friction.confidence",
+                f.confidence,
+                "must be finite and not negative",
+            ));
+        }
+        positive("friction.no_information_sd", f.no_information_sd)?;
         positive("bounds.slack_linear", b.slack_linear)?;
         positive("bounds.slack_quadratic", b.slack_quadratic)?;
         if !(b.lambda_rear_min.is_finite() && b.lambda_rear_min < 0.0 && b.lambda_rear_min > -1.0) {

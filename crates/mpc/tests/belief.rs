@@ -7,8 +7,8 @@
 //! - The wrong-friction lowside of the issue "What a controller may know": the
 //!   road 10 % less grippy than the shipped MPC assumes (plant friction 0.9,
 //!   nominal 1.0, full state): the MPC steers the bike into a fall before any
-//!   braking (braking starts at 5 s), where the rider alone holds. The next
-//!   issue fixes it; this test holds that the mismatch is expressible and real.
+//!   braking (braking starts at 5 s), where the rider alone holds, without its
+//!   model-error estimate; with it, it holds.
 
 use motodyn_model::scenario::{Belief, Scenario};
 use motodyn_model::{ModelKind, Params};
@@ -63,6 +63,7 @@ fn with_belief(s: &Scenario, road_friction: f64) -> Scenario {
     s.controller = Some(Belief {
         params: Some("bonci2017".into()),
         road_friction,
+        ..Belief::default()
     });
     s.validate().unwrap();
     s
@@ -128,8 +129,17 @@ fn the_controller_is_told_its_nominal_model_not_the_truth() {
     same(&r, &own);
 }
 
+/// The wrong-friction lowside of the issue "What a controller may know": the
+/// road 10 % less grippy than the MPC assumes (plant friction 0.9, nominal
+/// 1.0, full state). Without its model-error estimate the MPC steers the bike
+/// into a fall before any braking (braking starts at 5 s), where the rider alone
+/// holds: linearized at the plant's steady state, which the nominal model does
+/// not hold, it predicted a drift that was not happening (its tyre forces
+/// growing toward the grippier road's) and steered against it with all its
+/// authority. With the estimate (`mpc.disturbance_time_constant`, the default
+/// 0.3 s) it holds, and brakes.
 #[test]
-fn the_shipped_mpc_on_a_road_less_grippy_than_it_assumes_falls_before_braking() {
+fn the_mpc_on_a_road_less_grippy_than_it_assumes_holds_with_its_model_error_estimate() {
     let s = with_belief(&Scenario::reference(), 1.0);
     let mut truth = s.load_params().unwrap();
     truth.scale_friction(0.9);
@@ -140,11 +150,24 @@ fn the_shipped_mpc_on_a_road_less_grippy_than_it_assumes_falls_before_braking() 
         "{:?}",
         rider.fall_time
     );
-    let mpc = ControllerKind::Mpc(MpcSettings::default());
-    let wrong = run_with(&s, &truth, ModelKind::S, &mut mpc.build()).unwrap();
-    let t = wrong.fall_time.expect("the mismatched MPC falls");
-    println!("plant friction 0.9, nominal 1.0: the MPC falls at {t:.3} s");
+    let mut without = MpcSettings::default();
+    without.mpc.disturbance_time_constant = 0.0;
+    let wrong = run_with(
+        &s,
+        &truth,
+        ModelKind::S,
+        &mut ControllerKind::Mpc(without).build(),
+    )
+    .unwrap();
+    let t = wrong.fall_time.expect("without the estimate the MPC falls");
+    println!("plant friction 0.9, nominal 1.0, no model-error estimate: falls at {t:.3} s");
     assert!(t < 5.0, "it falls before braking starts: {t}");
+    let mpc = ControllerKind::Mpc(MpcSettings::default());
+    let with = run_with(&s, &truth, ModelKind::S, &mut mpc.build()).unwrap();
+    let ratio = with.brake_impulse_ratio(5.0, 6.5).unwrap();
+    println!("with it: fall {:?}, brake ratio {ratio:.3}", with.fall_time);
+    assert!(with.held(), "{:?}", with.fall_time);
+    assert!(ratio > 0.1, "and it brakes: {ratio}");
     // The omniscient MPC on the same road holds.
     let knows = run_with(
         &Scenario::reference(),
@@ -153,7 +176,7 @@ fn the_shipped_mpc_on_a_road_less_grippy_than_it_assumes_falls_before_braking() 
         &mut mpc.build(),
     )
     .unwrap();
-    assert_eq!(knows.fall_time, None);
+    assert!(knows.held());
 }
 
 #[test]

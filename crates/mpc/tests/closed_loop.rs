@@ -85,7 +85,8 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
 /// The MPC settings shipped before the envelope campaign retuned them (rear slip
 /// target -0.03, bound -0.05, |tau_add| <= 30 N m, no front-bound margin) and
 /// before the QP tolerance went from 1e-6 with iterative refinement to 1e-4
-/// without, and the QP from the sparse form to the condensed one.
+/// without, the QP from the sparse form to the condensed one, and the MPC
+/// estimated its model's error.
 fn settings_before_the_campaign() -> MpcSettings {
     let mut m = MpcSettings::default();
     m.bounds.lambda_rear_target = -0.03;
@@ -95,6 +96,8 @@ fn settings_before_the_campaign() -> MpcSettings {
     m.solver.tol = 1e-6;
     m.solver.iterative_refinement = true;
     m.solver.form = motodyn_mpc::qp::QpForm::Sparse;
+    // Nor did it estimate its model's error then.
+    m.mpc.disturbance_time_constant = 0.0;
     m
 }
 

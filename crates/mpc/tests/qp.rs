@@ -251,6 +251,8 @@ fn the_sparse_and_condensed_forms_give_the_same_solution() {
         m.solver.form = form;
         m.solver.tol = 1e-9;
         m.solver.iterative_refinement = true;
+        // Unrelated states step after step: no model error to estimate.
+        m.mpc.disturbance_time_constant = 0.0;
         Mpc::new(m, Prediction::new(bike.clone(), &s, t.reference()))
     };
     let (mut sparse, mut condensed) = (mpc(QpForm::Sparse), mpc(QpForm::Condensed));

@@ -112,6 +112,15 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
 pub trait Bike: Model<{ crate::state::NX }, { crate::state::NU }> {
     /// The full model this one is built on (itself for S).
     fn bike(&self) -> &S;
+
+    /// The same model (and force switches) on other parameters: a controller
+    /// re-scaling its nominal friction to an estimate.
+    ///
+    /// # Errors
+    /// The parameters do not validate.
+    fn with_params(&self, params: crate::Params) -> crate::Result<Self>
+    where
+        Self: Sized;
 }
 
 /// A model's right-hand side and its exact Jacobians at one point `(x, u)`.

@@ -270,6 +270,9 @@ macro_rules! impl_13_state_model {
             fn bike(&self) -> &$crate::models::S {
                 self.base()
             }
+            fn with_params(&self, params: $crate::Params) -> $crate::Result<Self> {
+                <$ty>::with_switches(params, self.base().switches)
+            }
         }
     };
 }
