@@ -252,3 +252,111 @@ fn a_turn_the_nominal_model_cannot_hold_is_believed_at_the_largest_roll_it_holds
     let mpc = ControllerKind::Mpc(MpcSettings::default());
     assert!(run_with(&s, &truth, ModelKind::S, &mut mpc.build()).is_ok());
 }
+
+#[test]
+fn the_belief_scales_mass_and_cornering_stiffness_and_bad_ones_name_the_field() {
+    let mut s = Scenario::reference();
+    s.controller = Some(Belief {
+        mass_scale: 1.1,
+        cornering_stiffness_scale: 0.8,
+        ..Belief::default()
+    });
+    s.validate().unwrap();
+    let p = Params::default();
+    let n = s.nominal_params(&p).unwrap();
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+    assert!(close(n.mass.mr, 1.1 * p.mass.mr) && close(n.mass.irx, 1.1 * p.mass.irx));
+    assert!(close(n.loads.zr, 1.1 * p.loads.zr) && close(n.loads.zf, 1.1 * p.loads.zf));
+    assert_eq!(n.mass.iry_wheel, p.mass.iry_wheel, "the wheels stay");
+    assert!(close(n.rear_tyre.c_alpha, 0.8 * p.rear_tyre.c_alpha));
+    assert!(close(n.front_tyre.c_alpha, 0.8 * p.front_tyre.c_alpha));
+    assert_eq!(
+        n.rear_tyre.c_phi, p.rear_tyre.c_phi,
+        "camber stiffness stays"
+    );
+    let text = motodyn_model::scenario::LOWSIDE_TOML.to_string();
+    for (extra, field) in [
+        ("mass_scale = 0.0", "controller.mass_scale"),
+        (
+            "cornering_stiffness_scale = -1.0",
+            "controller.cornering_stiffness_scale",
+        ),
+    ] {
+        let e =
+            Scenario::from_toml_str(&format!("{text}\n[controller]\n{extra}\n"), "x.toml", None)
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
+
+#[test]
+fn the_mpc_weighs_a_friction_estimate_by_what_it_knows() {
+    use motodyn_mpc::estimator::Friction;
+    let f = motodyn_mpc::settings::FrictionUse::default();
+    assert_eq!(f.scales(None), (1.0, 1.0));
+    // A certain estimate is used as it is.
+    let (mu, low) = f.scales(Some(Friction {
+        scale: 0.8,
+        sd: 0.0,
+    }));
+    assert!((mu - 0.8).abs() < 1e-12 && (low - 0.8).abs() < 1e-12);
+    // No better than the prior: the nominal, the bound one sd below.
+    let (mu, low) = f.scales(Some(Friction {
+        scale: 0.8,
+        sd: 0.1,
+    }));
+    assert!(
+        (mu - 1.0).abs() < 1e-12 && (low - 0.9).abs() < 1e-12,
+        "{mu} {low}"
+    );
+    // In between: shrunk toward the nominal by (sd / 0.1)^2.
+    let (mu, low) = f.scales(Some(Friction {
+        scale: 0.8,
+        sd: 0.05,
+    }));
+    assert!(
+        (mu - 0.85).abs() < 1e-12 && (low - 0.80).abs() < 1e-12,
+        "{mu} {low}"
+    );
+    // Ignored when told to.
+    let off = motodyn_mpc::settings::FrictionUse {
+        use_estimate: false,
+        ..f
+    };
+    assert_eq!(
+        off.scales(Some(Friction {
+            scale: 0.8,
+            sd: 0.0
+        })),
+        (1.0, 1.0)
+    );
+}
+
+#[test]
+fn a_run_that_leaves_the_turn_by_more_than_the_bound_is_a_near_fall() {
+    let mut s = Scenario::reference();
+    let p = s.load_params().unwrap();
+    let cap = ControllerKind::Mpc(MpcSettings::default());
+    let r = run_with(&s, &p, ModelKind::S3, &mut cap.build()).unwrap();
+    assert!(r.fall_time.is_none() && !r.near_fall && r.held());
+    let dev = r.max_roll_deviation.to_degrees();
+    println!(
+        "cap 100 N m: roll leaves the turn by {dev:.2} deg, {:.2} at the end",
+        r.end_roll_deviation.to_degrees()
+    );
+    assert!(dev > 0.5 && dev < 20.0, "{dev}");
+    // The same run with a bound below what it reached.
+    s.run.max_roll_deviation = (0.5 * dev).to_radians();
+    let r = run_with(&s, &p, ModelKind::S3, &mut cap.build()).unwrap();
+    assert!(r.fall_time.is_none() && r.near_fall && !r.held());
+    let bad = format!(
+        "{}\n",
+        motodyn_model::scenario::LOWSIDE_TOML
+            .replace("h_max = 0.005", "h_max = 0.005\nmax_roll_deviation = -1.0")
+    );
+    let e = Scenario::from_toml_str(&bad, "x.toml", None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("run.max_roll_deviation"), "{e}");
+}
