@@ -121,7 +121,18 @@ pub struct EstimateSummary {
     pub friction_1s_after_onset: Option<f64>,
     /// Its error then.
     pub friction_error_1s_after_onset: Option<f64>,
+    /// When |lambda_r| first passed half the slip at which the plant's rear
+    /// force peaks (s; null if it never did).
+    pub half_peak_slip_time_s: Option<f64>,
+    /// The friction estimate 0.5 s later (null if the run ended or fell first).
+    pub friction_after_slip: Option<f64>,
+    /// Its relative error then, `(estimate - truth) / truth`.
+    pub friction_error_after_slip: Option<f64>,
 }
+
+/// How long after the rear slip first passes half its peak-force slip the
+/// friction estimate is judged (s).
+pub const FRICTION_JUDGED_AFTER: f64 = 0.5;
 
 /// The estimate block of a run (`None` with the full state).
 pub fn estimate_summary(r: &ClosedLoopRun) -> Option<EstimateSummary> {
@@ -151,6 +162,17 @@ pub fn estimate_summary(r: &ClosedLoopRun) -> Option<EstimateSummary> {
     let at0 = onset.and_then(friction_at);
     let at1 = onset.and_then(|t| friction_at(t + 1.0));
     let mu = r.true_friction_scale;
+    let lam = SIGNAL_NAMES
+        .iter()
+        .position(|s| *s == "lambda_r")
+        .unwrap_or(0);
+    let half = r.rear_peak_slip.and_then(|p| {
+        r.samples
+            .iter()
+            .find(|s| s.signals[lam].abs() >= 0.5 * p)
+            .map(|s| s.t)
+    });
+    let after = half.and_then(|t| friction_at(t + FRICTION_JUDGED_AFTER));
     Some(EstimateSummary {
         roll_error_rms_deg: rms,
         roll_error_max_deg: max,
@@ -159,6 +181,9 @@ pub fn estimate_summary(r: &ClosedLoopRun) -> Option<EstimateSummary> {
         friction_error_at_brake_onset: at0.map(|f| f - mu),
         friction_1s_after_onset: at1,
         friction_error_1s_after_onset: at1.map(|f| f - mu),
+        half_peak_slip_time_s: half,
+        friction_after_slip: after,
+        friction_error_after_slip: after.map(|f| (f - mu) / mu),
     })
 }
 

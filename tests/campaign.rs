@@ -606,3 +606,81 @@ kind = "grid"
         std::fs::remove_dir_all(d).ok();
     }
 }
+
+#[test]
+fn the_honest_campaign_loads_with_its_oracle_and_reference() {
+    let c = Campaign::load("campaigns/lowside-honest.toml").unwrap();
+    assert_eq!(c.cases.len(), 270);
+    let labels: Vec<&str> = c.controllers.iter().map(|(l, _)| l.as_str()).collect();
+    assert_eq!(
+        labels,
+        ["rider", "best_cap", "mpc_oracle", "mpc_ekf", "lqr_ekf"]
+    );
+    assert!(matches!(c.controllers[2].1, CampaignController::Oracle(_)));
+    assert_eq!(c.file.reference.as_deref(), Some("mpc_oracle"));
+    // Every case believes friction 1.0 on production sensors, its own seed.
+    let k = c
+        .axis_paths()
+        .iter()
+        .position(|p| *p == "road.friction")
+        .unwrap();
+    let case = c.cases.iter().position(|v| v[k] < 0.9).unwrap();
+    let setup = c.case(case).unwrap();
+    assert_eq!(setup.nominal, Params::default());
+    assert_ne!(setup.plant, setup.nominal);
+    assert!(setup.scenario.sensors.is_some());
+    // A reference that is not a controller is named.
+    let text = std::fs::read_to_string("campaigns/lowside-honest.toml")
+        .unwrap()
+        .replace("reference = \"mpc_oracle\"", "reference = \"mpc_orcale\"");
+    let e = Campaign::from_toml_str(&text, "honest.toml", Some(Path::new("campaigns")))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("reference") && e.contains("mpc_orcale"), "{e}");
+}
+
+#[test]
+fn an_oracle_is_told_the_truth_and_the_others_are_compared_with_it() {
+    // One short case on a road of 0.9 believed 1.0: the oracle MPC's row is
+    // the run of a scenario without [controller] on the true parameters; the
+    // MPC believing 1.0 differs.
+    let text = r#"
+name = "oracle"
+scenario = "scenarios/lowside-belief.toml"
+plants = ["s3"]
+reference = "oracle"
+[[controllers]]
+kind = "mpc"
+oracle = true
+label = "oracle"
+[[controllers]]
+kind = "mpc"
+[[axes]]
+path = "road.friction"
+values = [0.9]
+[[axes]]
+path = "run.t_end"
+values = [5.5]
+[design]
+kind = "grid"
+"#;
+    let c = Campaign::from_toml_str(text, "oracle.toml", Some(Path::new("."))).unwrap();
+    let rows = run_case(&c, 0).unwrap();
+    let setup = c.case(0).unwrap();
+    let mut own = setup.scenario.clone();
+    own.controller = None;
+    let want = motodyn_mpc::builtin::ControllerKind::Mpc(Default::default())
+        .run(&own, &setup.plant, &setup.plant, ModelKind::S3)
+        .unwrap();
+    let s = motodyn::mpc::summarize(&want, None, None);
+    assert_eq!(rows[0].controller, "oracle");
+    assert_eq!(rows[0].peak_abs_phi_deg, Some(s.peak_abs_phi_deg));
+    assert_eq!(rows[0].fell_before_braking, Some(false));
+    assert_ne!(rows[1].peak_abs_phi_deg, rows[0].peak_abs_phi_deg);
+    let summary = report::summarize(&c, &rows);
+    assert_eq!(summary.reference.as_deref(), Some("oracle"));
+    assert!(summary.controllers[0].against_reference.is_none());
+    let vs = summary.controllers[1].against_reference.as_ref().unwrap();
+    assert_eq!(vs.feasible, usize::from(rows[0].held()));
+    assert!(report::summary_table(&summary).contains("vs reference"));
+}

@@ -83,6 +83,10 @@ pub struct CampaignFile {
     /// Pairs of axes to map.
     #[serde(default)]
     pub maps: Vec<MapPair>,
+    /// A controller label every other controller is compared with in the
+    /// summary (as with the best cap): where it holds, and its brake ratio.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<String>,
 }
 
 /// A controller of the campaign.
@@ -111,6 +115,10 @@ pub enum ControllerEntry {
         /// settings, else `mpc_<index>`).
         #[serde(default)]
         label: Option<String>,
+        /// Designed from the plant's true parameters, whatever the scenario's
+        /// `[controller]` section says (default false).
+        #[serde(default)]
+        oracle: bool,
     },
     /// The LQR (weights from an MPC settings file).
     Lqr {
@@ -124,6 +132,9 @@ pub enum ControllerEntry {
         /// the shipped settings, else with `_<index>`).
         #[serde(default)]
         label: Option<String>,
+        /// Designed from the plant's true parameters (default false).
+        #[serde(default)]
+        oracle: bool,
     },
 }
 
@@ -208,6 +219,10 @@ pub type ControllerFactory = std::sync::Arc<dyn Fn() -> Box<dyn Controller + Sen
 pub enum CampaignController {
     /// A built-in controller.
     Builtin(Box<ControllerKind>),
+    /// A built-in controller designed from the plant's true parameters whatever
+    /// the scenario's `[controller]` section says (an oracle: with full-state
+    /// settings it knows everything).
+    Oracle(Box<ControllerKind>),
     /// The best cap in hindsight over these caps.
     BestCap(Vec<f64>),
     /// Any controller: push `(label, CampaignController::Custom(factory))` onto
@@ -219,6 +234,7 @@ impl std::fmt::Debug for CampaignController {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Builtin(k) => f.debug_tuple("Builtin").field(k).finish(),
+            Self::Oracle(k) => f.debug_tuple("Oracle").field(k).finish(),
             Self::BestCap(c) => f.debug_tuple("BestCap").field(c).finish(),
             Self::Custom(_) => f.write_str("Custom(..)"),
         }
@@ -345,7 +361,11 @@ impl Campaign {
                     caps.sort_by(f64::total_cmp);
                     controllers.push(("best_cap".to_string(), CampaignController::BestCap(caps)));
                 }
-                ControllerEntry::Mpc { settings, label } => {
+                ControllerEntry::Mpc {
+                    settings,
+                    label,
+                    oracle,
+                } => {
                     let s = load_settings(settings, base, origin, &format!("{field}.settings"))?;
                     let label = if let Some(l) = label {
                         l.clone()
@@ -354,15 +374,21 @@ impl Campaign {
                     } else {
                         format!("mpc_{i}")
                     };
+                    let kind = Box::new(ControllerKind::Mpc(s));
                     controllers.push((
                         label,
-                        CampaignController::Builtin(Box::new(ControllerKind::Mpc(s))),
+                        if *oracle {
+                            CampaignController::Oracle(kind)
+                        } else {
+                            CampaignController::Builtin(kind)
+                        },
                     ));
                 }
                 ControllerEntry::Lqr {
                     settings,
                     scheduled,
                     label,
+                    oracle,
                 } => {
                     let s = load_settings(settings, base, origin, &format!("{field}.settings"))?;
                     let sched = if *scheduled {
@@ -378,9 +404,14 @@ impl Campaign {
                     } else {
                         format!("{name}_{i}")
                     };
+                    let kind = Box::new(ControllerKind::Lqr(s, sched));
                     controllers.push((
                         label,
-                        CampaignController::Builtin(Box::new(ControllerKind::Lqr(s, sched))),
+                        if *oracle {
+                            CampaignController::Oracle(kind)
+                        } else {
+                            CampaignController::Builtin(kind)
+                        },
                     ));
                 }
             }
@@ -393,6 +424,15 @@ impl Campaign {
                     format!("`{label}` is listed twice"),
                 ));
             }
+        }
+        if let Some(r) = &file.reference
+            && !controllers.iter().any(|(l, _)| l == r)
+        {
+            return Err(bad(
+                origin,
+                "reference",
+                format!("`{r}` is not one of the controllers' labels"),
+            ));
         }
         if file.axes.is_empty() {
             return Err(bad(origin, "axes", "list at least one axis"));

@@ -46,6 +46,7 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             "fall_time_s",
             "near_fall",
             "max_roll_deviation_deg",
+            "fell_before_braking",
             "brake_impulse_ratio",
             "peak_abs_phi_deg",
             "peak_abs_alpha_eq_front_deg",
@@ -55,6 +56,9 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             "step_p99_ms",
             "step_max_ms",
             "clamps",
+            "roll_error_rms_deg",
+            "roll_error_max_deg",
+            "friction_error_after_slip",
             "compute_s",
             "error",
         ]
@@ -76,6 +80,8 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             num(r.fall_time_s),
             r.near_fall.map_or(String::new(), |b| b.to_string()),
             num(r.max_roll_deviation_deg),
+            r.fell_before_braking
+                .map_or(String::new(), |b| b.to_string()),
             num(r.brake_impulse_ratio),
             num(r.peak_abs_phi_deg),
             num(r.peak_abs_alpha_eq_front_deg),
@@ -85,6 +91,9 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             num(r.step_p99_ms),
             num(r.step_max_ms),
             r.clamps.map_or(String::new(), |c| c.to_string()),
+            num(r.roll_error_rms_deg),
+            num(r.roll_error_max_deg),
+            num(r.friction_error_after_slip),
             format!("{}", r.compute_s),
             r.error.clone().unwrap_or_default(),
         ]);
@@ -121,6 +130,10 @@ pub struct ControllerSummary {
     /// Cases where it nearly fell (no fall, but the roll left the turn's by more
     /// than `run.max_roll_deviation` or did not come back within 5 deg).
     pub near_falls: usize,
+    /// Cases where it fell before the rider started braking.
+    pub falls_before_braking: usize,
+    /// How well its estimator knew the plant (null with the full state).
+    pub estimate: Option<EstimateStats>,
     /// Falls in cases where the rider alone falls too (null without a rider).
     pub falls_where_rider_falls: Option<usize>,
     /// Cases where the rider alone falls and this controller keeps the bike up.
@@ -139,6 +152,27 @@ pub struct ControllerSummary {
     pub compute_s_per_case: f64,
     /// Against the best cap in hindsight (null without a best_cap controller).
     pub against_best_cap: Option<AgainstBestCap>,
+    /// Against the campaign's `reference` controller, in the same terms (where
+    /// the reference holds; "cap" there means the reference): null without a
+    /// reference, and for the reference itself.
+    pub against_reference: Option<AgainstBestCap>,
+}
+
+/// An estimator over the campaign's runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimateStats {
+    /// Runs with an estimate.
+    pub runs: usize,
+    /// The largest per-run RMS roll error (deg).
+    pub worst_roll_error_rms_deg: f64,
+    /// The largest roll error of any run (deg).
+    pub worst_roll_error_max_deg: f64,
+    /// Runs where |lambda_r| passed half its peak-force slip (and the run went
+    /// on 0.5 s).
+    pub slip_runs: usize,
+    /// Of those, runs with the friction estimate within 10 % of the truth 0.5 s
+    /// later.
+    pub friction_within_10_percent: usize,
 }
 
 /// A controller against the best constant cap of each case.
@@ -187,10 +221,53 @@ pub struct Summary {
     pub controllers: Vec<ControllerSummary>,
     /// Per pair of controllers.
     pub pairs: Vec<PairSummary>,
+    /// The reference controller every other is compared with (null without).
+    pub reference: Option<String>,
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// `mine` against a reference controller's rows: the cases where the reference
+/// holds (with a cap found, for the best cap), and of those where `mine` falls,
+/// nearly falls or fails, and where it brakes at least the reference's ratio
+/// less 0.02.
+fn against(
+    mine: &BTreeMap<usize, &Row>,
+    reference: &BTreeMap<usize, &Row>,
+    need_cap: bool,
+) -> AgainstBestCap {
+    let feasible: Vec<&&Row> = reference
+        .values()
+        .filter(|r| r.held() && (!need_cap || r.cap_nm.is_some()))
+        .collect();
+    let mut fails = 0;
+    let mut near = 0;
+    let mut at_least = 0;
+    for f in &feasible {
+        if mine.get(&f.case).is_some_and(|r| r.nearly_fell()) {
+            near += 1;
+        }
+        match mine.get(&f.case) {
+            Some(r) if r.held() => {
+                let (a, b) = (r.brake_impulse_ratio, f.brake_impulse_ratio);
+                if let (Some(a), Some(b)) = (a, b)
+                    && a >= b - 0.02
+                {
+                    at_least += 1;
+                }
+            }
+            _ => fails += 1,
+        }
+    }
+    AgainstBestCap {
+        feasible: feasible.len(),
+        falls_where_a_cap_holds: fails,
+        near_falls_where_a_cap_holds: near,
+        at_least_best_cap: at_least,
+        fraction: (!feasible.is_empty()).then(|| at_least as f64 / feasible.len() as f64),
+    }
 }
 
 /// The summary of the rows.
@@ -213,6 +290,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
             .iter()
             .any(|l| *l == "best_cap")
             .then(|| get("best_cap"));
+        let reference = c.file.reference.as_ref().map(|r| (r.clone(), get(r)));
         for label in &labels {
             let mine = get(label);
             let mut outcomes = BTreeMap::new();
@@ -236,6 +314,35 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 outcomes,
                 falls: mine.values().filter(|r| r.fell()).count(),
                 near_falls: mine.values().filter(|r| r.nearly_fell()).count(),
+                falls_before_braking: mine
+                    .values()
+                    .filter(|r| r.fell() && r.fell_before_braking == Some(true))
+                    .count(),
+                estimate: {
+                    let est: Vec<&&Row> = mine
+                        .values()
+                        .filter(|r| r.roll_error_rms_deg.is_some())
+                        .collect();
+                    (!est.is_empty()).then(|| {
+                        let worst = |f: &dyn Fn(&Row) -> Option<f64>| {
+                            est.iter().filter_map(|r| f(r)).fold(0.0, f64::max)
+                        };
+                        let slip: Vec<f64> = est
+                            .iter()
+                            .filter_map(|r| r.friction_error_after_slip)
+                            .collect();
+                        EstimateStats {
+                            runs: est.len(),
+                            worst_roll_error_rms_deg: worst(&|r| r.roll_error_rms_deg),
+                            worst_roll_error_max_deg: worst(&|r| r.roll_error_max_deg),
+                            slip_runs: slip.len(),
+                            friction_within_10_percent: slip
+                                .iter()
+                                .filter(|e| e.abs() <= 0.1)
+                                .count(),
+                        }
+                    })
+                },
                 falls_where_rider_falls: rider.map(|_| {
                     mine.values()
                         .filter(|r| r.fell() && rider_fell(r.case))
@@ -256,39 +363,13 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 worst_step_max_ms: max(&|r| r.step_max_ms, &mut mine.values().copied()),
                 compute_s_total: compute,
                 compute_s_per_case: compute / mine.len().max(1) as f64,
-                against_best_cap: best.filter(|_| label.as_str() != "best_cap").map(|b| {
-                    let feasible: Vec<&&Row> = b
-                        .values()
-                        .filter(|r| r.held() && r.cap_nm.is_some())
-                        .collect();
-                    let mut fails = 0;
-                    let mut near = 0;
-                    let mut at_least = 0;
-                    for f in &feasible {
-                        if mine.get(&f.case).is_some_and(|r| r.nearly_fell()) {
-                            near += 1;
-                        }
-                        match mine.get(&f.case) {
-                            Some(r) if r.held() => {
-                                let (a, b) = (r.brake_impulse_ratio, f.brake_impulse_ratio);
-                                if let (Some(a), Some(b)) = (a, b)
-                                    && a >= b - 0.02
-                                {
-                                    at_least += 1;
-                                }
-                            }
-                            _ => fails += 1,
-                        }
-                    }
-                    AgainstBestCap {
-                        feasible: feasible.len(),
-                        falls_where_a_cap_holds: fails,
-                        near_falls_where_a_cap_holds: near,
-                        at_least_best_cap: at_least,
-                        fraction: (!feasible.is_empty())
-                            .then(|| at_least as f64 / feasible.len() as f64),
-                    }
-                }),
+                against_best_cap: best
+                    .filter(|_| label.as_str() != "best_cap")
+                    .map(|b| against(mine, b, true)),
+                against_reference: reference
+                    .as_ref()
+                    .filter(|(r, _)| r != *label)
+                    .map(|(_, m)| against(mine, m, false)),
             });
         }
         for (i, a) in labels.iter().enumerate() {
@@ -325,6 +406,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
         axes: c.axis_paths().iter().map(|s| s.to_string()).collect(),
         controllers,
         pairs,
+        reference: c.file.reference.clone(),
     }
 }
 
@@ -335,12 +417,14 @@ pub fn summary_table(s: &Summary) -> String {
         "controller",
         "cases",
         "falls",
+        "before braking",
         "near falls",
         "prevented",
         "no turn",
         "errors",
         "ratio med/p10/min",
         "vs best cap",
+        "vs reference",
         "worst roll [deg]",
         "step p99/max [ms]",
         "compute [s/case]",
@@ -352,6 +436,7 @@ pub fn summary_table(s: &Summary) -> String {
             c.controller.clone(),
             c.cases.to_string(),
             c.falls.to_string(),
+            c.falls_before_braking.to_string(),
             c.near_falls.to_string(),
             c.falls_prevented.map_or("-".into(), |v| v.to_string()),
             o(c, "no_turn").to_string(),
@@ -362,6 +447,15 @@ pub fn summary_table(s: &Summary) -> String {
             c.against_best_cap.as_ref().map_or("-".into(), |b| {
                 format!(
                     "{}/{} >= cap-0.02, {} falls ({} near)",
+                    b.at_least_best_cap,
+                    b.feasible,
+                    b.falls_where_a_cap_holds,
+                    b.near_falls_where_a_cap_holds
+                )
+            }),
+            c.against_reference.as_ref().map_or("-".into(), |b| {
+                format!(
+                    "{}/{} >= ref-0.02, {} falls ({} near)",
                     b.at_least_best_cap,
                     b.feasible,
                     b.falls_where_a_cap_holds,
@@ -379,6 +473,26 @@ pub fn summary_table(s: &Summary) -> String {
     }
     let mut out = t.render();
     out.push('\n');
+    if let Some(r) = &s.reference {
+        out.push_str(&format!(
+            "vs reference: against `{r}` where it holds (as vs best cap, where a cap holds)\n"
+        ));
+    }
+    for c in &s.controllers {
+        if let Some(e) = &c.estimate {
+            out.push_str(&format!(
+                "{} {}: estimator over {} runs: roll error RMS <= {:.2} deg, max {:.2} deg; \
+                 friction within 10 % 0.5 s after the rear slip passed half its peak-force slip in {}/{}\n",
+                c.plant,
+                c.controller,
+                e.runs,
+                e.worst_roll_error_rms_deg,
+                e.worst_roll_error_max_deg,
+                e.friction_within_10_percent,
+                e.slip_runs
+            ));
+        }
+    }
     for p in &s.pairs {
         if p.a_holds_b_not.is_empty() && p.b_holds_a_not.is_empty() {
             continue;

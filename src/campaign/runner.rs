@@ -74,6 +74,19 @@ pub struct Row {
     /// Largest |phi - the turn's roll| (deg).
     #[serde(default)]
     pub max_roll_deviation_deg: Option<f64>,
+    /// It fell before the rider started braking.
+    #[serde(default)]
+    pub fell_before_braking: Option<bool>,
+    /// RMS of the estimated minus the true roll (deg; null with the full state).
+    #[serde(default)]
+    pub roll_error_rms_deg: Option<f64>,
+    /// Largest |estimated - true roll| (deg).
+    #[serde(default)]
+    pub roll_error_max_deg: Option<f64>,
+    /// Relative error of the friction estimate 0.5 s after |lambda_r| first
+    /// passed half its peak-force slip (null if it never did, or no estimate).
+    #[serde(default)]
+    pub friction_error_after_slip: Option<f64>,
     /// Applied over demanded brake impulse in the braking window.
     pub brake_impulse_ratio: Option<f64>,
     /// Largest |phi| (deg).
@@ -143,6 +156,10 @@ fn row_of(
         fall_time_s: None,
         near_fall: None,
         max_roll_deviation_deg: None,
+        fell_before_braking: None,
+        roll_error_rms_deg: None,
+        roll_error_max_deg: None,
+        friction_error_after_slip: None,
         brake_impulse_ratio: None,
         peak_abs_phi_deg: None,
         peak_abs_alpha_eq_front_deg: None,
@@ -165,6 +182,10 @@ fn row_of(
             row.fall_time_s = s.fall_time_s;
             row.near_fall = Some(s.near_fall);
             row.max_roll_deviation_deg = Some(s.max_roll_deviation_deg);
+            row.fell_before_braking = Some(run.fell_before_braking());
+            row.roll_error_rms_deg = s.estimate.map(|e| e.roll_error_rms_deg);
+            row.roll_error_max_deg = s.estimate.map(|e| e.roll_error_max_deg);
+            row.friction_error_after_slip = s.estimate.and_then(|e| e.friction_error_after_slip);
             row.brake_impulse_ratio = s.brake_impulse_ratio;
             row.peak_abs_phi_deg = Some(s.peak_abs_phi_deg);
             row.peak_abs_alpha_eq_front_deg = Some(s.peak_abs_alpha_eq_front_deg);
@@ -194,6 +215,13 @@ fn run_controller(
             };
             // With the estimator its settings name (the full state without one).
             Ok((kind.run(scenario, truth, nominal, plant)?, cap))
+        }
+        CampaignController::Oracle(kind) => {
+            // The plant's own parameters, no [controller] section: it is told
+            // the truth.
+            let mut omniscient = scenario.clone();
+            omniscient.controller = None;
+            Ok((kind.run(&omniscient, truth, truth, plant)?, None))
         }
         CampaignController::Custom(make) => Ok((
             run_believing(

@@ -88,6 +88,35 @@ impl Tyre {
         magic(alpha_eq, self.by, self.cy, self.dy, self.ey) * self.z_abs
     }
 
+    /// The longitudinal slip at which the pure longitudinal force peaks: where
+    /// `C atan(B l - E (B l - atan(B l))) = pi/2`, found by bisection (the
+    /// argument grows with `l` for `E < 1`); `None` when the formula has no
+    /// interior peak (`C <= 1`, `E >= 1`, `B <= 0`).
+    pub fn peak_slip_x(&self) -> Option<f64> {
+        let (b, c, e) = (self.bx, self.cx, self.ex);
+        if !(c > 1.0 && e < 1.0 && b > 0.0) {
+            return None;
+        }
+        let target = (std::f64::consts::FRAC_PI_2 / c).tan();
+        let g = |l: f64| b * l - e * (b * l - (b * l).atan()) - target;
+        let (mut lo, mut hi) = (0.0, 1.0);
+        while g(hi) < 0.0 {
+            hi *= 2.0;
+            if hi > 1e6 {
+                return None;
+            }
+        }
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if g(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    }
+
     /// Peak longitudinal force |Z| Dx (N).
     pub fn peak_x(&self) -> f64 {
         self.z_abs * self.dx

@@ -142,6 +142,9 @@ impl Clamps {
 /// A closed-loop run.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopRun {
+    /// The longitudinal slip at which the plant's rear tyre force peaks (its
+    /// magic formula; null without an interior peak).
+    pub rear_peak_slip: Option<f64>,
     /// Largest |phi - the turn's roll| (rad).
     pub max_roll_deviation: f64,
     /// |phi - the turn's roll| at the end (rad).
@@ -573,6 +576,7 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         && (max_roll_deviation > scenario.run.max_roll_deviation
             || end_roll_deviation > motodyn_model::scenario::NEAR_FALL_END_BAND);
     Ok(ClosedLoopRun {
+        rear_peak_slip: motodyn_model::tyre::Tyre::rear(truth).peak_slip_x(),
         max_roll_deviation,
         end_roll_deviation,
         near_fall,
@@ -623,6 +627,23 @@ impl ClosedLoopRun {
     /// The bike stayed up: no fall and no near fall.
     pub fn held(&self) -> bool {
         self.fall_time.is_none() && !self.near_fall
+    }
+
+    /// When the rider's brake demand first became nonzero (s), if it did.
+    pub fn brake_onset(&self) -> Option<f64> {
+        self.samples
+            .iter()
+            .find(|s| s.trw_demand < 0.0)
+            .map(|s| s.t)
+    }
+
+    /// It fell before the rider started braking (or without any braking).
+    pub fn fell_before_braking(&self) -> bool {
+        match (self.fall_time, self.brake_onset()) {
+            (Some(f), Some(b)) => f < b,
+            (Some(_), None) => true,
+            (None, _) => false,
+        }
     }
 
     /// Applied over demanded brake impulse between `from` and `to` (s), trapezoidal
