@@ -163,7 +163,8 @@ pub struct ClosedLoopRun {
     /// own: the scenario has no `[controller]` section) or the parameter set it
     /// names ([`Scenario::nominal_label`]).
     pub nominal: String,
-    /// The friction scale the controller assumed (1 when it knew the plant's).
+    /// The friction scale the controller assumed (1 when it knew the plant's),
+    /// raised where its model could not hold the turn (see `LoopContext::trim`).
     pub nominal_road_friction: f64,
     /// What it read: `"full_state"` or `"sensors"`.
     pub information: &'static str,
@@ -267,37 +268,64 @@ pub fn run_believing<C: Controller + ?Sized>(
     }
 }
 
-/// The steady turn the controller believes in: the plant's model class with
-/// the nominal parameters (the plant's own trim when they are the truth). When
-/// the nominal model cannot hold the scenario's roll at its speed (a road
-/// believed less grippy than it is), the believed turn is the nominal model's
-/// at the largest roll it holds (the continuation's last converged roll, less
-/// 0.1 %): the controller knows the rider's intent, and its model says the bike
-/// cannot lean that far.
+/// How far above the least friction at which the nominal model holds the
+/// scenario's turn a controller's raised belief is set (see [`nominal_trim`]).
+pub const RAISED_FRICTION_MARGIN: f64 = 1.05;
+
+/// The steady turn the controller believes in, and the parameters it is told:
+/// the plant's model class with the nominal parameters (the plant's own trim
+/// when they are the truth). When the nominal model cannot hold the scenario's
+/// roll at its speed (a road believed less grippy than it is), the bike in that
+/// steady turn shows the road holds at least that much: the belief's friction
+/// is raised to [`RAISED_FRICTION_MARGIN`] times the least scale (found by
+/// bisection to 0.1 %) at which the nominal model holds the turn, and the
+/// believed turn is that model's at the scenario's roll.
 fn nominal_trim<P: Bike>(
     (kind, plant): (ModelKind, &P),
     nominal: &Params,
     scenario: &Scenario,
     plant_trim: &TurnTrim,
-) -> Result<TurnTrim> {
+) -> Result<(TurnTrim, Option<Params>)> {
     if plant.bike().params() == nominal {
-        return Ok(plant_trim.clone());
+        return Ok((plant_trim.clone(), None));
     }
     let (v, o) = (scenario.turn.speed, TrimOptions::default());
-    let at = |phi: f64| -> Result<TurnTrim> {
+    let at = |p: &Params| -> Result<TurnTrim> {
+        let phi = scenario.turn.roll;
         Ok(match kind {
-            ModelKind::S3 => steady_turn(&S3::new(nominal.clone())?, v, phi, &o)?,
-            ModelKind::S2 => steady_turn(&S2::new(nominal.clone())?, v, phi, &o)?,
-            _ => steady_turn(&S::new(nominal.clone())?, v, phi, &o)?,
+            ModelKind::S3 => steady_turn(&S3::new(p.clone())?, v, phi, &o)?,
+            ModelKind::S2 => steady_turn(&S2::new(p.clone())?, v, phi, &o)?,
+            _ => steady_turn(&S::new(p.clone())?, v, phi, &o)?,
         })
     };
-    match at(scenario.turn.roll) {
-        Err(MpcError::Linearize(LinearizeError::NoSuchTurn { max_roll, .. }))
-            if max_roll.abs() > 0.0 =>
-        {
-            at(max_roll * 0.999)
+    let scaled = |k: f64| {
+        let mut p = nominal.clone();
+        p.scale_friction(k);
+        p
+    };
+    match at(nominal) {
+        Err(MpcError::Linearize(LinearizeError::NoSuchTurn { .. })) => {
+            let holds = |k: f64| at(&scaled(k)).is_ok();
+            let (mut lo, mut hi) = (1.0, 1.25);
+            while !holds(hi) {
+                lo = hi;
+                hi *= 1.25;
+                if hi > 4.0 {
+                    return at(nominal).map(|t| (t, None));
+                }
+            }
+            while hi / lo > 1.001 {
+                let mid = (lo * hi).sqrt();
+                if holds(mid) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let p = scaled(hi * RAISED_FRICTION_MARGIN);
+            Ok((at(&p)?, Some(p)))
         }
-        other => other,
+        other => other.map(|t| (t, None)),
     }
 }
 
@@ -351,7 +379,9 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         scenario.turn.roll,
         &TrimOptions::default(),
     )?;
-    let believed = nominal_trim((kind, plant), nominal, scenario, &trim)?;
+    let nominal_given_dx = nominal.magic_formula.dx;
+    let (believed, raised) = nominal_trim((kind, plant), nominal, scenario, &trim)?;
+    let nominal = raised.as_ref().unwrap_or(nominal);
     let name = controller.name().to_string();
     let period = controller.period().unwrap_or(DEFAULT_PERIOD);
     if !(period.is_finite() && period > 0.0 && period <= scenario.run.t_end) {
@@ -584,7 +614,8 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         controller: name,
         trim,
         nominal: scenario.nominal_label(),
-        nominal_road_friction: scenario.nominal_road_friction(),
+        nominal_road_friction: scenario.nominal_road_friction()
+            * (nominal.magic_formula.dx / nominal_given_dx),
         information,
         estimator: estimator_name,
         true_friction_scale: truth.magic_formula.dx / nominal.magic_formula.dx,

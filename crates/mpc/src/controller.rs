@@ -61,7 +61,11 @@ pub struct LoopContext<'a> {
     /// The steady turn the controller believes in: the plant's model class with
     /// the nominal parameters at the scenario's speed and roll (the rider's
     /// intended turn). The plant's own trim only when the nominal parameters are
-    /// the plant's. The run starts from the plant's trim.
+    /// the plant's. Where the nominal model cannot hold that turn, the bike in
+    /// it shows the road holds at least that much: `params` then has its
+    /// friction raised to 5 % above the least at which the model holds the turn
+    /// (`closed_loop::RAISED_FRICTION_MARGIN`). The run starts from the plant's
+    /// trim.
     pub trim: &'a TurnTrim,
     /// The scenario: rider gains, brake profile, steering lock, actuator limits.
     pub scenario: &'a Scenario,
@@ -75,15 +79,9 @@ pub struct LoopContext<'a> {
 }
 
 impl LoopContext<'_> {
-    /// The turn the rider regulates about, as the controller believes it: the
-    /// believed trim's, at the scenario's roll (the rider's intent, which the
-    /// real rider's integrator holds). The two differ only where the nominal
-    /// model cannot hold the scenario's roll and the trim is its turn at the
-    /// largest roll it holds.
+    /// The turn the rider regulates about, as the controller believes it.
     pub fn turn(&self) -> TurnReference {
-        let mut t = self.trim.reference();
-        t.phi = self.scenario.turn.roll;
-        t
+        self.trim.reference()
     }
     /// The rider's steering law (about the believed turn).
     pub fn rider(&self) -> RiderLaw {

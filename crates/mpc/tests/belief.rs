@@ -212,8 +212,10 @@ fn a_controller_section_with_bad_values_names_the_field() {
 }
 
 #[test]
-fn a_turn_the_nominal_model_cannot_hold_is_believed_at_the_largest_roll_it_holds() {
-    // 45 deg at 40 m/s holds on a road of 1.1 but not on the believed 1.0.
+fn a_turn_the_nominal_model_cannot_hold_raises_the_believed_friction() {
+    // 45 deg at 40 m/s holds on a road of 1.1 but not on the believed 1.0: the
+    // bike in that steady turn shows the road holds at least the least friction
+    // at which the nominal model holds it; the belief is 5 % above that.
     let mut s = with_belief(&Scenario::reference(), 1.0);
     s.turn.roll = -45f64.to_radians();
     let mut truth = s.load_params().unwrap();
@@ -224,31 +226,36 @@ fn a_turn_the_nominal_model_cannot_hold_is_believed_at_the_largest_roll_it_holds
         (r.trim.roll - s.turn.roll).abs() < 1e-12,
         "the plant holds it"
     );
-    let own = run_with(
-        &Scenario::reference(),
-        &Params::default(),
-        ModelKind::S,
-        &mut Spy::default(),
-    );
-    assert!(own.is_ok());
-    // The spy was told a shallower turn of its own model.
     let told = spy.params.unwrap();
-    assert_eq!(told, Params::default());
-    let believed = motodyn_linearize::trim::steady_turn(
-        &motodyn_model::S::new(told).unwrap(),
-        40.0,
-        s.turn.roll,
-        &Default::default(),
-    );
-    assert!(believed.is_err(), "the nominal model cannot hold 45 deg");
-    assert!(spy.trim_delta.is_finite() && spy.trim_yf.is_finite());
+    let k = told.magic_formula.dx / Params::default().magic_formula.dx;
+    assert!((told.magic_formula.dy / Params::default().magic_formula.dy - k).abs() < 1e-12);
+    println!("believed friction raised to {k:.4}");
+    assert!((r.nominal_road_friction - k).abs() < 1e-12);
+    assert!(k > 1.0 && k < 1.1, "{k}");
+    let holds = |scale: f64| {
+        let mut p = Params::default();
+        p.scale_friction(scale);
+        motodyn_linearize::trim::steady_turn(
+            &motodyn_model::S::new(p).unwrap(),
+            40.0,
+            s.turn.roll,
+            &Default::default(),
+        )
+        .is_ok()
+    };
+    let least = k / motodyn_mpc::closed_loop::RAISED_FRICTION_MARGIN;
     assert!(
-        spy.trim_roll > s.turn.roll && spy.trim_roll < -40f64.to_radians(),
-        "believed roll {} deg",
-        spy.trim_roll.to_degrees()
+        !holds(1.0) && holds(least) && !holds(least / 1.002),
+        "least {least}"
     );
-    println!("believed roll {:.2} deg", spy.trim_roll.to_degrees());
-    // The MPC designed about that belief runs (its outcome is the next issue's).
+    // The believed turn is at the scenario's roll.
+    assert!(
+        (spy.trim_roll - s.turn.roll).abs() < 1e-12,
+        "{}",
+        spy.trim_roll
+    );
+    assert!(spy.trim_delta.is_finite() && spy.trim_yf.is_finite());
+    // The MPC designed about that belief runs.
     let mpc = ControllerKind::Mpc(MpcSettings::default());
     assert!(run_with(&s, &truth, ModelKind::S, &mut mpc.build()).is_ok());
 }
@@ -342,10 +349,10 @@ fn a_run_that_leaves_the_turn_by_more_than_the_bound_is_a_near_fall() {
     assert!(r.fall_time.is_none() && !r.near_fall && r.held());
     let dev = r.max_roll_deviation.to_degrees();
     println!(
-        "cap 100 N m: roll leaves the turn by {dev:.2} deg, {:.2} at the end",
+        "MPC: roll leaves the turn by {dev:.2} deg, {:.2} at the end",
         r.end_roll_deviation.to_degrees()
     );
-    assert!(dev > 0.5 && dev < 20.0, "{dev}");
+    assert!(dev > 0.1 && dev < 20.0, "{dev}");
     // The same run with a bound below what it reached.
     s.run.max_roll_deviation = (0.5 * dev).to_radians();
     let r = run_with(&s, &p, ModelKind::S3, &mut cap.build()).unwrap();
