@@ -495,7 +495,9 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
 /// `[controller]` section, ideal sensors and the `truth` estimator, every number
 /// but the timings is the same to 1e-9. (The whole campaign, 1350 rows, was
 /// compared once: every field identical.) The MPC runs without its
-/// model-error estimate (`mpc.disturbance_time_constant = 0`), as it was then;
+/// model-error estimate (`mpc.disturbance_time_constant = 0`) and with the
+/// front bound's margin over the trim's slip angle
+/// (`bounds.alpha_eq_front_margin_tracks = false`), as it was then;
 /// the columns added since (`near_fall`, `max_roll_deviation_deg`) are not in
 /// the file.
 #[test]
@@ -503,10 +505,15 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
     let dir = tmp("before");
     std::fs::create_dir_all(&dir).unwrap();
     let settings = dir.join("mpc-then.toml");
-    let then = motodyn_mpc::settings::MPC_TOML.replace(
-        "disturbance_time_constant = 0.3",
-        "disturbance_time_constant = 0.0",
-    );
+    let then = motodyn_mpc::settings::MPC_TOML
+        .replace(
+            "disturbance_time_constant = 0.3",
+            "disturbance_time_constant = 0.0",
+        )
+        .replace(
+            "lambda_rear_min = -0.15",
+            "alpha_eq_front_margin_tracks = false\nlambda_rear_min = -0.15",
+        );
     assert_ne!(then, motodyn_mpc::settings::MPC_TOML);
     std::fs::write(&settings, then).unwrap();
     let text = std::fs::read_to_string("campaigns/lowside-envelope.toml")

@@ -74,9 +74,15 @@ pub struct Mpc<B> {
     nominal: motodyn_model::Params,
     /// Friction scales now in use: prediction model, bounds.
     friction: (f64, f64),
-    /// The front slip-angle bound is never below this (rad): the nominal
-    /// trim's `|alpha_eq,f|` plus `bounds.alpha_eq_front_margin`.
-    alpha_floor: f64,
+    /// The front slip-angle bound is never below the turn's own `|alpha_eq,f|`
+    /// plus this margin (rad; `bounds.alpha_eq_front_margin`).
+    alpha_margin: Option<f64>,
+    /// The turn's own `|alpha_eq,f|` (rad): from the believed trim at the start,
+    /// then low-passed (0.5 s) from the state while the rider does not brake,
+    /// and held from the brake's onset. (From the trim alone, a road less grippy
+    /// than believed put the bound below what the steady turn needs, and the MPC
+    /// leaned the bike in to obey it.)
+    alpha_turn: f64,
 }
 
 impl<B> std::fmt::Debug for Mpc<B> {
@@ -103,15 +109,18 @@ impl<B: Bike> Mpc<B> {
             previous: None,
             nominal: prediction.bike.bike().params().clone(),
             friction: (1.0, 1.0),
-            alpha_floor: 0.0,
+            alpha_margin: None,
+            alpha_turn: 0.0,
             settings,
             prediction,
         }
     }
 
-    /// The front slip-angle bound is never below `floor` (rad).
-    pub fn with_alpha_floor(mut self, floor: f64) -> Self {
-        self.alpha_floor = floor;
+    /// The front slip-angle bound is never below the turn's own `|alpha_eq,f|`
+    /// (starting from `at_trim`, rad) plus `margin` (rad).
+    pub fn with_alpha_margin(mut self, at_trim: f64, margin: f64) -> Self {
+        self.alpha_turn = at_trim;
+        self.alpha_margin = Some(margin);
         self
     }
 
@@ -345,8 +354,19 @@ impl<B: Bike> Mpc<B> {
         let lin = self.prediction.linearize(&xa, &v0);
         // The model error as seen over the last period, then this step's QP.
         self.update_disturbance(&xa, &lin.0);
-        let alpha_max =
-            (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(self.alpha_floor);
+        if demand >= 0.0
+            && self.alpha_margin.is_some()
+            && self.settings.bounds.alpha_eq_front_margin_tracks
+        {
+            let x = xa.fixed_rows::<NX>(0).into_owned();
+            let now = self.prediction.slip_gradients(&x).0[1].abs();
+            if now.is_finite() {
+                let period = self.settings.period();
+                self.alpha_turn += (now - self.alpha_turn) * (period / (0.5 + period));
+            }
+        }
+        let floor = self.alpha_margin.map_or(0.0, |m| self.alpha_turn + m);
+        let alpha_max = (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(floor);
         self.update_data(&xa, demand, &lin, alpha_max);
         let t_qp = Instant::now();
         if self.qp.is_none() {
@@ -420,6 +440,14 @@ pub fn status_name(s: SolverStatus) -> &'static str {
     }
 }
 
+/// The MPC with the turn's slip-angle margin, if the settings give one.
+fn margined<B: Bike>(m: Mpc<B>, at_trim: f64, margin: Option<f64>) -> Mpc<B> {
+    match margin {
+        Some(g) => m.with_alpha_margin(at_trim, g),
+        None => m,
+    }
+}
+
 /// An [`Mpc`] over any of the prediction models, behind one type.
 trait MpcStep {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision>;
@@ -479,20 +507,24 @@ impl Controller for MpcController {
     fn reset(&mut self, ctx: &LoopContext<'_>) -> std::result::Result<(), ControllerError> {
         let (p, s, turn) = (ctx.params.clone(), ctx.scenario, ctx.turn());
         let settings = self.settings.clone();
-        let floor = match settings.bounds.alpha_eq_front_margin {
-            Some(margin) => S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs() + margin,
-            None => 0.0,
-        };
+        let at_trim = S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs();
+        let margin = settings.bounds.alpha_eq_front_margin;
         self.inner = Some(match settings.mpc.prediction_model {
-            ModelKind::S2 => Box::new(
-                Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn)).with_alpha_floor(floor),
-            ),
-            ModelKind::S => Box::new(
-                Mpc::new(settings, Prediction::new(S::new(p)?, s, turn)).with_alpha_floor(floor),
-            ),
-            _ => Box::new(
-                Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn)).with_alpha_floor(floor),
-            ),
+            ModelKind::S2 => Box::new(margined(
+                Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn)),
+                at_trim,
+                margin,
+            )),
+            ModelKind::S => Box::new(margined(
+                Mpc::new(settings, Prediction::new(S::new(p)?, s, turn)),
+                at_trim,
+                margin,
+            )),
+            _ => Box::new(margined(
+                Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn)),
+                at_trim,
+                margin,
+            )),
         });
         Ok(())
     }

@@ -256,11 +256,18 @@ pub struct Bounds {
     /// |alpha_eq front| soft limit (rad).
     pub alpha_eq_front_max: f64,
     /// Headroom over the steady turn (rad), optional: the limit in a run is
-    /// `max(alpha_eq_front_max, |alpha_eq,f at the plant's trim| + margin)`, so
+    /// `max(alpha_eq_front_max, |alpha_eq,f of the turn| + margin)`, so
     /// that a turn that already uses the front tyre near the limit (high roll, high
     /// friction) is not held to a bound it breaks at rest.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha_eq_front_margin: Option<f64>,
+    /// What "the turn's" slip angle of the margin is: tracked from the state
+    /// while the rider does not brake (low-passed over 0.5 s, held from the
+    /// brake's onset; `true`, the default), or the believed trim's alone
+    /// (`false`, as before the honest MPC: on a road less grippy than believed
+    /// that put the bound below what the steady turn needs).
+    #[serde(default = "d_true")]
+    pub alpha_eq_front_margin_tracks: bool,
     /// Rear lambda soft lower limit (-).
     pub lambda_rear_min: f64,
     /// |phi - phi_t| soft limit (rad).

@@ -2,7 +2,13 @@
 //! production sensors never makes a ridden turn fall, nor leaves it more than
 //! 5 deg of roll from the rider-alone run, where the rider alone holds, for
 //! belief errors of friction +-20 %, total mass +-10 % and cornering stiffness
-//! +-20 %, alone and combined (the eight corners), in four turns.
+//! +-20 %, alone and combined (the eight corners), in five turns.
+//!
+//! Not yet held, so not in the grid: 40 m/s at 44 deg, 0.8 deg from the
+//! plant's largest steady roll. There, for some sensor seeds, the filter's roll
+//! estimate is 1 deg off within 0.1 s of the start (the gyro's per-run offset
+//! read as roll), the MPC leans the bike in to correct what is not there, and
+//! the bike passes its limit.
 //!
 //! The truth is the shipped parameter set; the belief is scaled
 //! (`[controller] road_friction`, `mass_scale`, `cornering_stiffness_scale`).
@@ -55,7 +61,13 @@ fn without_braking_the_mpc_on_a_wrong_model_does_no_harm() {
     base.run.t_end = 4.0;
     let truth = base.load_params().unwrap();
     let mut worst: (f64, String) = (0.0, String::new());
-    for (speed, roll_deg) in [(20.0, 30.0), (30.0, 40.0), (40.0, 40.0), (50.0, 35.0)] {
+    for (speed, roll_deg) in [
+        (20.0, 30.0),
+        (25.0, 35.0),
+        (30.0, 40.0),
+        (40.0, 40.0),
+        (50.0, 35.0),
+    ] {
         let mut s = base.clone();
         s.turn.speed = speed;
         s.turn.roll = -f64::to_radians(roll_deg);
