@@ -241,6 +241,31 @@ impl std::fmt::Debug for CampaignController {
     }
 }
 
+/// An MPC or LQR entry of the controller list: its label (given, or `name`
+/// with the shipped settings, else `name_<index>`) and the controller (an
+/// oracle if asked).
+fn model_based(
+    label: &Option<String>,
+    settings: &str,
+    name: &str,
+    index: usize,
+    oracle: bool,
+    kind: ControllerKind,
+) -> (String, CampaignController) {
+    let label = match label {
+        Some(l) => l.clone(),
+        None if settings == "mpc" => name.to_string(),
+        None => format!("{name}_{index}"),
+    };
+    let kind = Box::new(kind);
+    let c = if oracle {
+        CampaignController::Oracle(kind)
+    } else {
+        CampaignController::Builtin(kind)
+    };
+    (label, c)
+}
+
 fn bad(origin: &str, field: impl Into<String>, message: impl Into<String>) -> Error {
     Error::Campaign {
         path: origin.to_string(),
@@ -367,21 +392,13 @@ impl Campaign {
                     oracle,
                 } => {
                     let s = load_settings(settings, base, origin, &format!("{field}.settings"))?;
-                    let label = if let Some(l) = label {
-                        l.clone()
-                    } else if settings == "mpc" {
-                        "mpc".to_string()
-                    } else {
-                        format!("mpc_{i}")
-                    };
-                    let kind = Box::new(ControllerKind::Mpc(s));
-                    controllers.push((
+                    controllers.push(model_based(
                         label,
-                        if *oracle {
-                            CampaignController::Oracle(kind)
-                        } else {
-                            CampaignController::Builtin(kind)
-                        },
+                        settings,
+                        "mpc",
+                        i,
+                        *oracle,
+                        ControllerKind::Mpc(s),
                     ));
                 }
                 ControllerEntry::Lqr {
@@ -397,21 +414,13 @@ impl Campaign {
                         Schedule::Fixed
                     };
                     let name = if *scheduled { "lqr_scheduled" } else { "lqr" };
-                    let label = if let Some(l) = label {
-                        l.clone()
-                    } else if settings == "mpc" {
-                        name.to_string()
-                    } else {
-                        format!("{name}_{i}")
-                    };
-                    let kind = Box::new(ControllerKind::Lqr(s, sched));
-                    controllers.push((
+                    controllers.push(model_based(
                         label,
-                        if *oracle {
-                            CampaignController::Oracle(kind)
-                        } else {
-                            CampaignController::Builtin(kind)
-                        },
+                        settings,
+                        name,
+                        i,
+                        *oracle,
+                        ControllerKind::Lqr(s, sched),
                     ));
                 }
             }
