@@ -81,17 +81,27 @@ fn the_grid_is_full_factorial_and_the_labels_one_per_cap() {
     assert_eq!(labels, ["rider", "fixed_cap_70", "fixed_cap_200", "lqr"]);
 }
 
-#[test]
-fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
-    let c = small();
-    let (d1, d2) = (tmp("t1"), tmp("t2"));
-    let opts = |threads| Options {
+/// The campaign run afresh into `tmp(tag)` on `threads` threads: its rows and
+/// the directory.
+fn on_threads(c: &Campaign, tag: &str, threads: usize) -> (Vec<Row>, PathBuf) {
+    let dir = tmp(tag);
+    let opts = Options {
         threads: Some(threads),
         resume: false,
         progress: false,
     };
-    let r1 = run(&c, &d1, opts(1)).unwrap();
-    let r2 = run(&c, &d2, opts(2)).unwrap();
+    (run(c, &dir, opts).unwrap(), dir)
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
+    let c = small();
+    let ((r1, d1), (r2, d2)) = (on_threads(&c, "t1", 1), on_threads(&c, "t2", 2));
+    let resume = Options {
+        threads: Some(2),
+        resume: true,
+        progress: false,
+    };
     assert_eq!(r1.len(), 16);
     let p1: Vec<String> = r1.iter().map(physics).collect();
     let p2: Vec<String> = r2.iter().map(physics).collect();
@@ -110,15 +120,7 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
     // Resume: every run is in results.jsonl, so none runs again.
     let log = std::fs::read_to_string(d1.join("results.jsonl")).unwrap();
     assert_eq!(log.lines().count(), 16);
-    let again = run(
-        &c,
-        &d1,
-        Options {
-            resume: true,
-            ..opts(2)
-        },
-    )
-    .unwrap();
+    let again = run(&c, &d1, resume).unwrap();
     assert_eq!(
         std::fs::read_to_string(d1.join("results.jsonl")).unwrap(),
         log
@@ -132,15 +134,7 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
         .collect::<String>()
         + &log[..40];
     std::fs::write(d1.join("results.jsonl"), cut).unwrap();
-    let done = run(
-        &c,
-        &d1,
-        Options {
-            resume: true,
-            ..opts(2)
-        },
-    )
-    .unwrap();
+    let done = run(&c, &d1, resume).unwrap();
     assert_eq!(done.iter().map(physics).collect::<Vec<_>>(), p1);
     assert_eq!(
         std::fs::read_to_string(d1.join("results.jsonl"))
@@ -153,14 +147,7 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
     let changed =
         Campaign::from_toml_str(&SMALL.replace("0.8, 1.0", "0.9, 1.0"), "small.toml", None)
             .unwrap();
-    match run(
-        &changed,
-        &d1,
-        Options {
-            resume: true,
-            ..opts(2)
-        },
-    ) {
+    match run(&changed, &d1, resume) {
         Err(Error::OutDir { message, .. }) => assert!(message.contains("changed"), "{message}"),
         other => panic!("{other:?}"),
     }
@@ -591,14 +578,7 @@ values = [0.6]
 kind = "grid"
 "#;
     let c = Campaign::from_toml_str(text, "sensed.toml", Some(std::path::Path::new("."))).unwrap();
-    let (d1, d2) = (tmp("s1"), tmp("s2"));
-    let opts = |threads| Options {
-        threads: Some(threads),
-        resume: false,
-        progress: false,
-    };
-    let r1 = run(&c, &d1, opts(1)).unwrap();
-    let r2 = run(&c, &d2, opts(2)).unwrap();
+    let ((r1, d1), (r2, d2)) = (on_threads(&c, "s1", 1), on_threads(&c, "s2", 2));
     assert_eq!(r1.len(), 3);
     assert!(r1.iter().all(|r| r.outcome == Outcome::Ok), "{r1:?}");
     let p1: Vec<String> = r1.iter().map(physics).collect();

@@ -183,6 +183,7 @@ impl<B: Bike> Mpc<B> {
         xa: &SVector<f64, NXA>,
         demand: f64,
         linearized: &Linearized,
+        slips: &([f64; 2], [[f64; NXA]; 2]),
         alpha_max: f64,
     ) {
         let (s, prediction, last) = (&self.settings, &self.prediction, &self.last);
@@ -196,8 +197,7 @@ impl<B: Bike> Mpc<B> {
         d.bd.copy_from(&e.fixed_view::<NXA, NV>(0, NXA));
         d.cd.copy_from(&e.fixed_view::<NXA, 1>(0, ND));
         d.x0.copy_from(xa);
-        let x = xa.fixed_rows::<NX>(0).into_owned();
-        let ([lam0, alpha0], [g_lam, g_alpha]) = prediction.slip_gradients(&x);
+        let ([lam0, alpha0], [g_lam, g_alpha]) = *slips;
         let gx = |g: &[f64; NXA]| g.iter().zip(xa.iter()).map(|(a, b)| a * b).sum::<f64>();
         let turn = &prediction.rider.turn;
         let t = &s.tolerances;
@@ -354,12 +354,16 @@ impl<B: Bike> Mpc<B> {
         let lin = self.prediction.linearize(&xa, &v0);
         // The model error as seen over the last period, then this step's QP.
         self.update_disturbance(&xa, &lin.0);
+        // The slips and their gradients once per step: the QP's rows and the
+        // turn's slip angle below.
+        let slips = self
+            .prediction
+            .slip_gradients(&xa.fixed_rows::<NX>(0).into_owned());
         if demand >= 0.0
             && self.alpha_margin.is_some()
             && self.settings.bounds.alpha_eq_front_margin_tracks
         {
-            let x = xa.fixed_rows::<NX>(0).into_owned();
-            let now = self.prediction.slip_gradients(&x).0[1].abs();
+            let now = slips.0[1].abs();
             if now.is_finite() {
                 let period = self.settings.period();
                 self.alpha_turn += (now - self.alpha_turn) * (period / (0.5 + period));
@@ -367,7 +371,7 @@ impl<B: Bike> Mpc<B> {
         }
         let floor = self.alpha_margin.map_or(0.0, |m| self.alpha_turn + m);
         let alpha_max = (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(floor);
-        self.update_data(&xa, demand, &lin, alpha_max);
+        self.update_data(&xa, demand, &lin, &slips, alpha_max);
         let t_qp = Instant::now();
         if self.qp.is_none() {
             self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
