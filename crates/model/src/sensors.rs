@@ -8,6 +8,7 @@
 //! [sensors]
 //! preset = "production"     # or "ideal": the controller reads the true states
 //! seed = 7                  # the run's noise and biases (an integer)
+//! warm_up = 2.0              # s the estimator ran in the turn before the run
 //! [sensors.imu]             # any field overrides the preset's
 //! position = [0.0, 0.0, -0.5]   # m, in the rear frame from A (x forward, z down)
 //! rate_hz = 200.0
@@ -29,7 +30,11 @@
 //!   offset 1 deg/s; accelerometer 120 ug/sqrt(Hz), offset 50 mg; 200 Hz, 2 ms
 //!   latency. The bias random walks (gyro 0.001 deg/s/sqrt(s), accelerometer
 //!   0.1 mg/sqrt(s)) are our estimates: datasheets give the offset over
-//!   temperature, not its drift within seconds.
+//!   temperature, not its drift within seconds. The gyros' zero-rate offsets
+//!   are calibrated over 1 s of standstill 60 s before the run
+//!   ([`GyroCalibration`]: 0.016 deg/s of error left); the accelerometers'
+//!   are not. The sensors and the estimator run 2 s in the steady turn before
+//!   the run (`warm_up`).
 //! - Wheel speed: an ABS tone ring of 42 teeth (Yamaha FJR1300A service manual,
 //!   "ABS component functions"), teeth counted per 100 Hz sample, 5 ms latency.
 //! - No steering-angle sensor (most production motorcycles have none); when
@@ -71,6 +76,11 @@ pub struct SensorsSection {
     /// Steering-angle sensor overrides.
     #[serde(default)]
     pub steer_angle: SteerOverrides,
+    /// Seconds the sensors (and a controller's estimator) ran in the steady
+    /// turn before the run starts (production: 2; 0: the estimator starts cold
+    /// at the start).
+    #[serde(default)]
+    pub warm_up: Option<f64>,
 }
 
 /// `[sensors.imu]`: every field optional.
@@ -95,6 +105,10 @@ pub struct ImuOverrides {
     pub accel_bias: Option<f64>,
     /// Accelerometer bias random walk (m/s^2/sqrt(s)).
     pub accel_bias_walk: Option<f64>,
+    /// Seconds of standstill of the gyros' zero-rate calibration (0: none).
+    pub gyro_standstill: Option<f64>,
+    /// Seconds from that calibration to the run's start.
+    pub calibration_age: Option<f64>,
 }
 
 /// `[sensors.wheel_speed]` (both wheels): every field optional.
@@ -164,6 +178,42 @@ pub struct Imu {
     pub gyro: Noise,
     /// Accelerometers (m/s^2).
     pub accel: Noise,
+    /// Seconds of standstill over which the gyros' zero-rate offsets were
+    /// averaged before the ride (0: not calibrated; see [`GyroCalibration`]).
+    pub gyro_standstill: f64,
+    /// Seconds from that calibration to the start of the run: the offsets'
+    /// random walk over it is not in the calibration.
+    pub calibration_age: f64,
+}
+
+impl Imu {
+    /// The standard deviation of a standstill calibration's error on each gyro
+    /// axis (rad/s), `None` without one: the white noise averaged over the
+    /// standstill, `density / sqrt(T)`, and the offset's random walk since,
+    /// `bias_walk sqrt(age)`, independent.
+    pub fn gyro_calibration_sd(&self) -> Option<f64> {
+        (self.gyro_standstill > 0.0).then(|| {
+            (self.gyro.density.powi(2) / self.gyro_standstill
+                + self.gyro.bias_walk.powi(2) * self.calibration_age)
+                .sqrt()
+        })
+    }
+}
+
+/// The gyros' zero-rate offsets as a standstill calibration measured them
+/// before the ride: what the bike's electronics know of the offsets when the
+/// run starts (the offsets themselves, drawn per run, stay inside the sensors).
+/// Motorcycle and car IMUs recalibrate their zero-rate offsets whenever the
+/// vehicle stands still (for example US patent 12,072,190 B2, "calibrating
+/// zero rate offset" while the device is stable); the accelerometers' offsets
+/// cannot be measured so without knowing the bike's attitude on its stand, and
+/// are not calibrated.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GyroCalibration {
+    /// The measured offsets (rad/s), rear-frame axes.
+    pub offset: [f64; 3],
+    /// The standard deviation of their error (rad/s): [`Imu::gyro_calibration_sd`].
+    pub sd: f64,
 }
 
 /// The wheel-speed sensors, resolved.
@@ -201,6 +251,9 @@ pub struct SensorSuite {
     pub wheel_speed: WheelSpeed,
     /// The steering-angle sensor, if the bike has one.
     pub steer_angle: Option<SteerAngle>,
+    /// Seconds the sensors and an estimator ran in the steady turn before the
+    /// run (s).
+    pub warm_up: f64,
 }
 
 impl SensorSuite {
@@ -224,6 +277,8 @@ impl SensorSuite {
                     bias: 0.05 * g,
                     bias_walk: 1e-4 * g,
                 },
+                gyro_standstill: 1.0,
+                calibration_age: 60.0,
             },
             wheel_speed: WheelSpeed {
                 rate_hz: 100.0,
@@ -236,6 +291,7 @@ impl SensorSuite {
                 },
             },
             steer_angle: None,
+            warm_up: 2.0,
         }
     }
 
@@ -288,7 +344,8 @@ impl SensorsSection {
         if self.is_ideal() {
             let none = self.imu == ImuOverrides::default()
                 && self.wheel_speed == WheelOverrides::default()
-                && self.steer_angle == SteerOverrides::default();
+                && self.steer_angle == SteerOverrides::default()
+                && self.warm_up.is_none();
             if !none {
                 return Err(bad(
                     "sensors.preset",
@@ -299,6 +356,13 @@ impl SensorsSection {
             return Ok(());
         }
         let s = self.production_suite();
+        if !(s.warm_up.is_finite() && (0.0..=60.0).contains(&s.warm_up)) {
+            return Err(bad(
+                "sensors.warm_up",
+                s.warm_up,
+                "must be within [0, 60] (s)",
+            ));
+        }
         rate("sensors.imu.rate_hz", s.imu.rate_hz)?;
         latency("sensors.imu.latency", s.imu.latency)?;
         for (f, v) in [
@@ -308,6 +372,8 @@ impl SensorsSection {
             ("sensors.imu.accel_noise_density", s.imu.accel.density),
             ("sensors.imu.accel_bias", s.imu.accel.bias),
             ("sensors.imu.accel_bias_walk", s.imu.accel.bias_walk),
+            ("sensors.imu.gyro_standstill", s.imu.gyro_standstill),
+            ("sensors.imu.calibration_age", s.imu.calibration_age),
             (
                 "sensors.wheel_speed.noise_density",
                 s.wheel_speed.noise.density,
@@ -404,6 +470,9 @@ impl SensorsSection {
         set(&mut s.imu.accel.density, o.accel_noise_density);
         set(&mut s.imu.accel.bias, o.accel_bias);
         set(&mut s.imu.accel.bias_walk, o.accel_bias_walk);
+        set(&mut s.imu.gyro_standstill, o.gyro_standstill);
+        set(&mut s.imu.calibration_age, o.calibration_age);
+        set(&mut s.warm_up, self.warm_up);
         let w = &self.wheel_speed;
         set(&mut s.wheel_speed.rate_hz, w.rate_hz);
         set(&mut s.wheel_speed.latency, w.latency);

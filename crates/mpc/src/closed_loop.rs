@@ -372,13 +372,26 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
             rule: "an estimator needs sensors: [sensors] preset = \"production\"",
         });
     }
-    let mut sensors = suite.as_ref().map(|s| SensorSim::new(s, truth.loads.g));
     let trim = steady_turn(
         plant,
         scenario.turn.speed,
         scenario.turn.roll,
         &TrimOptions::default(),
     )?;
+    // An estimator's sensors start before the run, on the plant in its turn
+    // (the warm-up below), with the wheels' angles continuous at 0.
+    let warm_up = match (&suite, &knowledge) {
+        (Some(s), Knowledge::Estimated(_)) => s.warm_up,
+        _ => 0.0,
+    };
+    let mut sensors = suite.as_ref().map(|s| {
+        let sim = SensorSim::new(s, truth.loads.g);
+        if warm_up > 0.0 {
+            sim.starting_at(-warm_up, [-warm_up * trim.x[THRD], -warm_up * trim.x[THFD]])
+        } else {
+            sim
+        }
+    });
     let nominal_given_dx = nominal.magic_formula.dx;
     let (believed, raised) = nominal_trim((kind, plant), nominal, scenario, &trim)?;
     let nominal = raised.as_ref().unwrap_or(nominal);
@@ -398,6 +411,8 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         scenario,
         period,
         sensors: suite.as_ref(),
+        gyro_calibration: sensors.as_ref().and_then(SensorSim::gyro_calibration),
+        readings_from: -warm_up,
     };
     controller
         .reset(&ctx)
@@ -416,6 +431,15 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
     }
     // The rider is part of the plant: it regulates about the plant's own turn.
     let rider = scenario.rider(trim.reference());
+    if let (Some(sim), Knowledge::Estimated(e)) = (sensors.as_mut(), &mut knowledge) {
+        warm_up_estimator(sim, &mut **e, plant, &trim, &rider, period, warm_up).map_err(
+            |(t, source)| MpcError::Estimator {
+                estimator: estimator_name.clone(),
+                t,
+                source,
+            },
+        )?;
+    }
     let brake = ctx.brake();
     let act = ctx.actuators();
     let limits = (act.tau_add_max, act.tau_add_rate_max * period);
@@ -629,6 +653,48 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         clamps,
         compute_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The warm-up: the sensors read the plant held in its steady turn from
+/// `-warm_up` to 0 (the rider's torque at the trim, no added torque, no brake),
+/// and the estimator is updated every control period until the run's first
+/// step, its estimates checked and dropped.
+fn warm_up_estimator<P: Bike>(
+    sim: &mut SensorSim,
+    estimator: &mut dyn crate::estimator::Estimator,
+    plant: &P,
+    trim: &TurnTrim,
+    rider: &RiderLaw,
+    period: f64,
+    warm_up: f64,
+) -> std::result::Result<(), (f64, crate::controller::ControllerError)> {
+    let x = trim.x;
+    let u = SVector::<f64, NU>::new(rider.torque(&x, 0.0), 0.0);
+    let dx = plant.rhs(&x, &u);
+    let mut readings = Vec::new();
+    let n = (warm_up / period).round() as usize;
+    for k in 1..=n {
+        let tk = -warm_up + k as f64 * period;
+        while let Some((ts, which)) = sim.next_sample().filter(|(ts, _)| *ts <= tk + 1e-9) {
+            let at = AtSample {
+                x,
+                dx,
+                wheel_angles: [ts * x[THRD], ts * x[THFD]],
+                trw: 0.0,
+                tau_add: 0.0,
+            };
+            sim.sample(which, ts, &at);
+        }
+        if k == n {
+            // The run's first step releases and reads from here.
+            break;
+        }
+        readings.clear();
+        sim.release(tk, &mut readings);
+        let est = estimator.update(tk, &readings).map_err(|e| (tk, e))?;
+        check_estimate(&est).map_err(|m| (tk, m.into()))?;
+    }
+    Ok(())
 }
 
 /// An estimate the controller may use: every number finite, every standard

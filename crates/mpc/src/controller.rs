@@ -39,7 +39,7 @@ use crate::sensing::Reading;
 use motodyn_linearize::trim::TurnTrim;
 use motodyn_model::laws::{BrakeProfile, RiderLaw, SteeringLock, TurnReference};
 use motodyn_model::scenario::{Actuators, Scenario};
-use motodyn_model::sensors::SensorSuite;
+use motodyn_model::sensors::{GyroCalibration, SensorSuite};
 use motodyn_model::{ModelKind, Params};
 
 /// The error a controller returns: any error type (it is reported with the
@@ -76,6 +76,15 @@ pub struct LoopContext<'a> {
     /// latencies: what a datasheet says, not the biases drawn for the run);
     /// `None` with ideal sensors.
     pub sensors: Option<&'a SensorSuite>,
+    /// The gyros' zero-rate offsets as a standstill calibration before the
+    /// run measured them (what the bike's electronics know at the start), when
+    /// the suite has one.
+    pub gyro_calibration: Option<GyroCalibration>,
+    /// When an estimator's readings begin (s, `<= 0`): with a warm-up
+    /// (`[sensors] warm_up`), the sensors read the plant held in its steady
+    /// turn from `-warm_up`, and the estimator is updated every control period
+    /// from then (its estimates before 0 unused); 0 without one.
+    pub readings_from: f64,
 }
 
 impl LoopContext<'_> {

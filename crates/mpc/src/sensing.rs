@@ -5,7 +5,8 @@
 //! A [`SensorSim`] draws, from the suite's seed alone and in a fixed order, each
 //! channel's constant bias (uniform in `[-bias, bias]`) and the tone rings'
 //! phases; then at each sample white noise (standard deviation `nd sqrt(rate)`)
-//! and the bias random walk. Sensor `i` samples at `k / rate_i`, `k >= 1`. The
+//! and the bias random walk. Sensor `i` samples at `t0 + k / rate_i`, `k >= 1`
+//! (`t0` = 0, or the warm-up's start before the run: [`SensorSim::starting_at`]). The
 //! wheel speeds are the teeth counted since the previous sample times the
 //! tooth angle over the sample interval, plus the channel's noise: the counting
 //! is a quantization of the mean spin rate over the interval (the wheels'
@@ -16,7 +17,7 @@
 //! of the sample times, so that readings of sensors with different latencies
 //! still arrive in time order (a fast sensor waits for the slowest).
 
-use motodyn_model::sensors::{SensorSuite, imu_reading};
+use motodyn_model::sensors::{GyroCalibration, SensorSuite, imu_reading};
 use motodyn_model::state::*;
 use nalgebra::SVector;
 use rand::{Rng, SeedableRng};
@@ -104,7 +105,13 @@ pub struct SensorSim {
     /// Next sample index per sensor (Imu, Wheels, Steer).
     next: [u64; 3],
     pending: VecDeque<Reading>,
+    calibration: Option<GyroCalibration>,
+    /// The time of sample index 0 (s): 0, or before the run for a warm-up.
+    origin: f64,
 }
+
+/// Mixed into the seed for the calibration's stream.
+const CALIBRATION_STREAM: u64 = 0xCA1B_0000_5EED_0001;
 
 fn uniform(rng: &mut ChaCha8Rng, bound: f64) -> f64 {
     bound * (2.0 * rng.random::<f64>() - 1.0)
@@ -126,6 +133,15 @@ impl SensorSim {
         let wheel_bias = [0; 2].map(|_| uniform(&mut rng, wb));
         let steer_bias = uniform(&mut rng, suite.steer_angle.map_or(0.0, |s| s.noise.bias));
         let phase = [0; 2].map(|_| rng.random::<f64>());
+        // The standstill calibration's error, from a stream of its own so that
+        // the noise of runs without a calibration stays the same.
+        let calibration = suite.imu.gyro_calibration_sd().map(|sd| {
+            let mut cal = ChaCha8Rng::seed_from_u64(suite.seed ^ CALIBRATION_STREAM);
+            GyroCalibration {
+                offset: gyro_bias.map(|b| b + sd * normal(&mut cal)),
+                sd,
+            }
+        });
         Self {
             suite: suite.clone(),
             g,
@@ -138,7 +154,24 @@ impl SensorSim {
             last_count: phase.map(f64::floor),
             next: [1; 3],
             pending: VecDeque::new(),
+            calibration,
+            origin: 0.0,
         }
+    }
+
+    /// The same sensors started at `t0` (s, before the run for a warm-up)
+    /// with the wheels at `angles` (rad, relative to their frames) then.
+    pub fn starting_at(mut self, t0: f64, angles: [f64; 2]) -> Self {
+        self.origin = t0;
+        let tooth = std::f64::consts::TAU / f64::from(self.suite.wheel_speed.teeth);
+        self.last_count = std::array::from_fn(|k| (angles[k] / tooth + self.phase[k]).floor());
+        self
+    }
+
+    /// The gyros' standstill calibration before the run, if the suite has one:
+    /// the run's offsets as measured, with the measurement's error.
+    pub fn gyro_calibration(&self) -> Option<GyroCalibration> {
+        self.calibration
     }
 
     /// The suite.
@@ -160,7 +193,10 @@ impl SensorSim {
         [Sensor::Imu, Sensor::Wheels, Sensor::Steer]
             .into_iter()
             .enumerate()
-            .filter_map(|(i, s)| self.rate(s).map(|r| (self.next[i] as f64 / r, s)))
+            .filter_map(|(i, s)| {
+                self.rate(s)
+                    .map(|r| (self.origin + self.next[i] as f64 / r, s))
+            })
             .fold(None, |best: Option<(f64, Sensor)>, c| match best {
                 Some(b) if b.0 <= c.0 => Some(b),
                 _ => Some(c),

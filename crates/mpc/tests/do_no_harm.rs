@@ -5,11 +5,15 @@
 //! +-20 %, alone and combined (the eight corners), in five turns.
 //!
 //! Not yet held, so not in the grid: 40 m/s at 44 deg, 0.8 deg from the
-//! plant's largest steady roll. There, for some sensor seeds, the filter's roll
-//! estimate is 1 deg off within 0.1 s of the start (the gyro's per-run offset
-//! read as roll), the MPC leans the bike in to correct what is not there, and
-//! the bike passes its limit.
-//!
+//! plant's largest steady roll. With the full state the MPC holds there for all
+//! fourteen belief errors (0.64 deg at most from the rider's roll). With the
+//! filter, one falls: friction 1.2, mass 0.9, stiffness 1.2, at 2.82 s (seed
+//! 11): the estimate's noise excites a slow roll oscillation that the
+//! over-gripped belief lets pass the plant's limit. Before the gyros'
+//! standstill calibration and the filter's warm-up (docs/SENSORS.md) the
+//! filter's roll was up to 1 deg off in the first 0.1 s and friction 1.2 alone
+//! fell too; without the filter's friction in the prediction it still does.
+
 //! The truth is the shipped parameter set; the belief is scaled
 //! (`[controller] road_friction`, `mass_scale`, `cornering_stiffness_scale`).
 //! Before the MPC estimated its model's error (`mpc.disturbance_time_constant`),

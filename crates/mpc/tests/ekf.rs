@@ -133,7 +133,9 @@ fn on_the_bike_the_filter_follows_the_truth() {
             "plant friction {mu}: roll error rms {rms:.3} deg, max {max:.3} deg; friction at 5 s {:.3}, at 5.75 s {late:.3}",
             friction_at(&run, 5.0)
         );
-        assert!(rms < 1.0 && max < 3.0, "{rms} {max}");
+        // (0.74 deg RMS before the gyros' standstill calibration; the largest
+        // error comes in the fall.)
+        assert!(rms < 0.4 && max < 3.0, "{rms} {max}");
         assert!((late - mu).abs() < 0.03, "{late} vs {mu}");
         // Consistency while the bike is up (|phi| < 60 deg): the roll errors sit
         // within a few of the filter's own standard deviations.
@@ -170,4 +172,78 @@ fn a_correction_that_would_lose_positive_definiteness_is_an_error() {
         .unwrap_err();
         assert!(e.contains(says), "{r}: {e}");
     }
+}
+
+/// Roll error (RMS, max; deg) of the filter with the rider alone in a steady
+/// turn, production sensors with the calibration given (or none).
+fn steady_roll_error(seed: u64, speed: f64, roll_deg: f64, standstill: f64) -> (f64, f64) {
+    let mut s = Scenario::reference();
+    let mut sensors = SensorsSection {
+        preset: Preset::Production,
+        seed,
+        ..SensorsSection::default()
+    };
+    sensors.imu.gyro_standstill = Some(standstill);
+    s.sensors = Some(sensors);
+    s.controller = Some(Belief::default());
+    s.turn.speed = speed;
+    s.turn.roll = -roll_deg.to_radians();
+    s.run.t_end = 4.0;
+    s.validate().unwrap();
+    let nominal = s.load_params().unwrap();
+    let mut ekf = Ekf::new(EstimatorSettings {
+        kind: EstimatorKind::Ekf,
+        ..EstimatorSettings::default()
+    });
+    let run = run_believing(
+        &s,
+        &nominal,
+        &nominal,
+        ModelKind::S,
+        &mut Rider,
+        Knowledge::Estimated(&mut ekf),
+    )
+    .unwrap();
+    assert!(run.fall_time.is_none());
+    let errs: Vec<f64> = run
+        .samples
+        .iter()
+        .filter_map(|s| s.estimate.map(|e| (e.x[PHI] - s.x[PHI]).to_degrees()))
+        .collect();
+    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+    (rms, errs.iter().fold(0.0, |m: f64, e| m.max(e.abs())))
+}
+
+#[test]
+fn the_gyros_standstill_calibration_makes_a_steady_turns_roll_observable() {
+    // In a steady turn the roll shows in the ratio of the yaw rate's body-axis
+    // components and in the specific force's size; the gyros' 1 deg/s and the
+    // accelerometers' 50 mg offsets each move those as much as 2-3 deg of roll,
+    // and with both unknown the filter cannot tell them from the roll. With the
+    // gyros' offsets measured at a standstill (production: 1 s, 60 s before),
+    // it can. Turns (40 m/s, 40 deg), (25, 35), (50, 30); seeds 1-4.
+    let mut with = (0.0, 0.0f64, 0.0f64);
+    let mut without = (0.0, 0.0f64, 0.0f64);
+    let mut n = 0.0;
+    for (speed, roll) in [(40.0, 40.0), (25.0, 35.0), (50.0, 30.0)] {
+        for seed in 1..=4 {
+            let a = steady_roll_error(seed, speed, roll, 1.0);
+            let b = steady_roll_error(seed, speed, roll, 0.0);
+            with = (with.0 + a.0, with.1.max(a.0), with.2.max(a.1));
+            without = (without.0 + b.0, without.1.max(b.0), without.2.max(b.1));
+            n += 1.0;
+        }
+    }
+    println!(
+        "roll error, calibrated: mean RMS {:.3}, worst RMS {:.3}, max {:.3} deg; \
+         not calibrated: {:.3}, {:.3}, {:.3} deg",
+        with.0 / n,
+        with.1,
+        with.2,
+        without.0 / n,
+        without.1,
+        without.2
+    );
+    assert!(with.1 < 0.3 && with.2 < 1.5, "{with:?}");
+    assert!(without.0 > 3.0 * with.0, "{without:?} vs {with:?}");
 }

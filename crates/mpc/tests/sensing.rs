@@ -2,7 +2,8 @@
 //! documented errors, deterministic by seed, arriving late by the suite's
 //! latency in time order; an estimator that fails or returns NaN stops the run
 //! with an error naming it and the time; an estimator without sensors is
-//! refused before the run.
+//! refused before the run; a warm-up reads the plant in its turn before the
+//! run, continuous into it.
 
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
@@ -43,11 +44,18 @@ impl Estimator for Recorder {
     }
 }
 
+/// Production sensors without the warm-up (the run's readings alone; the
+/// warm-up has a test of its own).
 fn production(seed: u64, t_end: f64) -> Scenario {
+    with_warm_up(seed, t_end, 0.0)
+}
+
+fn with_warm_up(seed: u64, t_end: f64, warm_up: f64) -> Scenario {
     let mut s = Scenario::reference();
     s.sensors = Some(SensorsSection {
         preset: Preset::Production,
         seed,
+        warm_up: Some(warm_up),
         ..SensorsSection::default()
     });
     s.run.t_end = t_end;
@@ -196,4 +204,78 @@ fn a_steering_angle_sensor_reads_only_when_the_bike_has_one() {
         (44..=50).contains(&n),
         "{n} steer readings in 0.5 s at 100 Hz"
     );
+}
+
+#[test]
+fn a_warm_up_reads_the_turn_before_the_run_continuously_into_it() {
+    // 2 s of warm-up before a 1 s run: the estimator is updated every control
+    // period from -2 s; the readings come in sample-time order at 200 / 100 Hz
+    // from -2 s on; before 0 the IMU reads the steady turn (its gyros the
+    // turn's yaw rate, its specific force g / cos(phi) in size, within the
+    // offsets); the wheel speeds keep counting teeth across 0 without a jump.
+    let s = with_warm_up(5, 1.0, 2.0);
+    let mut rec = Recorder::default();
+    let run = record(&s, &mut rec).unwrap();
+    let steps: Vec<f64> = {
+        let mut v: Vec<f64> = rec.got.iter().map(|(t, _)| *t).collect();
+        v.dedup();
+        v
+    };
+    let first = rec.got.first().unwrap();
+    assert!(
+        (first.1.t - (-2.0 + 1.0 / 200.0)).abs() < 1e-9,
+        "{}",
+        first.1.t
+    );
+    assert!(steps[0] < -1.98, "the first update at {}", steps[0]);
+    let mut prev = f64::NEG_INFINITY;
+    for (_, r) in &rec.got {
+        assert!(r.t >= prev);
+        prev = r.t;
+    }
+    let count = |lo: f64, hi: f64, imu: bool| {
+        rec.got
+            .iter()
+            .filter(|(_, r)| r.t > lo && r.t <= hi + 1e-9)
+            .filter(|(_, r)| matches!(r.value, Value::Imu { .. }) == imu)
+            .count()
+    };
+    assert_eq!(count(-2.0, 0.0, true), 400);
+    assert_eq!(count(-2.0, 0.0, false), 200);
+    let trim = &run.trim;
+    let g = 9.81;
+    for (_, r) in rec.got.iter().filter(|(_, r)| r.t <= 0.0) {
+        match r.value {
+            Value::Imu { gyro, accel } => {
+                let w = gyro.iter().map(|v| v * v).sum::<f64>().sqrt();
+                assert!(
+                    (w - trim.psid.abs()).abs() < 0.04,
+                    "|w| {w} vs {}",
+                    trim.psid
+                );
+                let f = accel.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let want = g / trim.roll.cos();
+                assert!((f - want).abs() < 1.0, "|f| {f} vs {want}");
+            }
+            Value::Wheels { rear, .. } => {
+                let spin = trim.x[THRD];
+                let tooth = std::f64::consts::TAU / 42.0 * 100.0;
+                assert!((rear - spin).abs() <= tooth + 1e-9, "{rear} vs {spin}");
+            }
+            Value::Steer { .. } => unreachable!("no steering sensor"),
+        }
+    }
+    // Across 0: the first wheel readings of the run are the spin within a
+    // tooth per sample too (the tone ring's count is continuous).
+    let spin = run.samples[0].x[THRD];
+    let tooth = std::f64::consts::TAU / 42.0 * 100.0;
+    for (_, r) in rec.got.iter().filter(|(_, r)| r.t > 0.0 && r.t < 0.05) {
+        if let Value::Wheels { rear, .. } = r.value {
+            assert!(
+                (rear - spin).abs() <= tooth + 0.5,
+                "{rear} vs {spin} at {}",
+                r.t
+            );
+        }
+    }
 }
