@@ -1,4 +1,4 @@
-//! The reference lowside (SCENARIOS.md, the paper's section 6) for S2, S3 and S:
+//! The reference lowside (docs/SCENARIOS.md, the paper's section 6) for S2, S3 and S:
 //! trims, runs, `summary.json`, CSVs and the figures of Figs. 10-16 in `out/lowside/`.
 //!
 //! `cargo run --release --example lowside_compare [-- SCENARIO.toml [OUT_DIR]]`

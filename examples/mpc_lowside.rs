@@ -1,5 +1,5 @@
 //! The headline: an active-safety MPC rides along in the reference lowside
-//! (SCENARIOS.md, "The controller problem"). For plant S3 and plant S: the rider
+//! (docs/SCENARIOS.md, "The controller problem"). For plant S3 and plant S: the rider
 //! alone, the largest constant brake cap that does not fall, the MPC with S3
 //! prediction and, for comparison, with S2 prediction. Writes `summary.json`, a
 //! table, CSVs and plots into `out/mpc/` (or `--out DIR`).

@@ -4,7 +4,7 @@
 //! in `motodyn-model`, the trims in `motodyn-linearize`, the plots and reports in
 //! `motodyn-analysis`; this crate wires them together:
 //!
-//! - [`lowside`]: the lowside scenario (SCENARIOS.md) for S, S3, S2: trim, rider,
+//! - [`lowside`]: the lowside scenario (docs/SCENARIOS.md) for S, S3, S2: trim, rider,
 //!   brake, steering lock, the run, its summary, CSV and plots;
 //! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots;
 //! - [`mpc`]: the controller study (rider, fixed cap, MPC, LQR on plants S3 and S);

@@ -1,4 +1,4 @@
-//! The lowside (SCENARIOS.md, the paper's section 6) for S, S3 and S2.
+//! The lowside (docs/SCENARIOS.md, the paper's section 6) for S, S3 and S2.
 //!
 //! For each model of the scenario: its own steady turn ([`motodyn_linearize::trim`]),
 //! the rider about that turn with the brake profile and the steering lock

@@ -114,7 +114,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// The controller study (SCENARIOS.md, "The controller problem") on one plant:
+    /// The controller study (docs/SCENARIOS.md, "The controller problem") on one plant:
     /// the rider alone, the largest constant brake cap that does not fall, the MPC
     /// (and the MPC with S2 prediction); summary.json, a table, CSVs and plots.
     Mpc {
@@ -148,7 +148,7 @@ enum Command {
         #[arg(long)]
         resume: bool,
     },
-    /// The lowside scenario (SCENARIOS.md): trim, rider, brake, fall, for each model;
+    /// The lowside scenario (docs/SCENARIOS.md): trim, rider, brake, fall, for each model;
     /// CSVs, summary.json and the plots of the paper's Figs. 10-16 into a directory.
     Lowside {
         /// Scenario file (TOML); the shipped reference lowside if absent.

@@ -1,4 +1,4 @@
-//! The controller study of SCENARIOS.md ("The controller problem"): rider alone,
+//! The controller study of docs/SCENARIOS.md ("The controller problem"): rider alone,
 //! the best fixed brake cap, the MPC and the LQR, on plant S3 and plant S;
 //! `summary.json`, a table, CSVs and plots. [`summarize`], [`write_outputs`] and
 //! [`figures`] take the runs of any controller, built-in or a user's.

@@ -1,4 +1,4 @@
-//! The quasi-steady turn (SCENARIOS.md, "Reference lowside").
+//! The quasi-steady turn (docs/SCENARIOS.md, "Reference lowside").
 //!
 //! At a fixed forward speed `x1` and roll `phi`, find the six unknowns
 //! `z = [delta, y1, psid, tau, Yr, Yf]` such that

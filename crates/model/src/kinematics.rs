@@ -1,4 +1,4 @@
-//! Geometry and rigid-body kinematics of the two frames (MODEL.md section 2, eqs. 2, 7-9, 20-21).
+//! Geometry and rigid-body kinematics of the two frames (docs/MODEL.md section 2, eqs. 2, 7-9, 20-21).
 //!
 //! Everything is expressed in the yaw frame Sigma1 (x forward, y right, z down) with
 //! origin A, the ground point under Gr. Positions depend on (phi, delta) only; the
@@ -33,7 +33,7 @@ pub struct Geometry<T: Scalar> {
     pub b: Vector3<T>,
     /// Front mass centre Gf.
     pub gf: Vector3<T>,
-    /// Front contact point S (MODEL.md section 4).
+    /// Front contact point S (docs/MODEL.md section 4).
     pub s: Vector3<T>,
     /// Unit vector of the steering axis (z4 = z3).
     pub axis: Vector3<T>,
@@ -183,7 +183,7 @@ impl<T: Scalar> Geometry<T> {
         (jv, jw)
     }
 
-    /// Camber of the front wheel, asin(i_z) (MODEL.md section 4).
+    /// Camber of the front wheel, asin(i_z) (docs/MODEL.md section 4).
     pub fn front_camber(&self) -> T {
         self.y_front.z.asin()
     }

@@ -100,7 +100,7 @@ pub struct TurnReference {
     pub tau: f64,
 }
 
-/// The rider's steering law (SCENARIOS.md).
+/// The rider's steering law (docs/SCENARIOS.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RiderLaw {
     /// Gains.

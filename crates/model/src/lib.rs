@@ -2,7 +2,7 @@
 //!
 //! The two-body motorcycle of Bonci et al., "Comparison of dynamical behaviours of two
 //! motorcycle's models in the simulation of lowside fall", WSEAS Trans. Systems and
-//! Control 12 (2017), as read in motodyn's `MODEL.md`:
+//! Control 12 (2017), as read in `docs/MODEL.md`:
 //!
 //! - [`params`]: every parameter, TOML in and out, validation;
 //! - [`tyre`]: magic formula with camber, combined slip, relaxation;

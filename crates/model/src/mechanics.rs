@@ -1,4 +1,4 @@
-//! Energies, generalized forces and the equations of motion (MODEL.md sections 2-3).
+//! Energies, generalized forces and the equations of motion (docs/MODEL.md sections 2-3).
 //!
 //! The kinetic energy is `T = 1/2 w' M(phi, delta) w` with the quasi-velocities
 //! `w = [x1, y1, psid, phid, deltad, thrd, thfd]`. `M` is assembled from the bodies'
@@ -151,7 +151,7 @@ pub fn potential<T: Scalar>(p: &Params, geo: &Geometry<T>) -> T {
 /// Tyre forces `[Xr, Xf, Yr, Yf]` (N) and inputs `[tau, Trw]` (N m), at the roll and
 /// front-wheel heading of `att` ([`Geometry::attitude`]) -> generalized
 /// forces `[Q_x1, Q_y1, Q_psi, Q_phi, Q_delta, Q_thr, Q_thf]` (eqs. 18-19, spin sign of
-/// MODEL.md section 2).
+/// docs/MODEL.md section 2).
 pub fn generalized_forces<T: Scalar>(
     p: &Params,
     att: &Attitude<T>,

@@ -1,4 +1,4 @@
-//! Parameters of the two-body motorcycle (MODEL.md section 6; the paper's Appendix A,
+//! Parameters of the two-body motorcycle (docs/MODEL.md section 6; the paper's Appendix A,
 //! Table 2, which is Sharp's 1971 motorcycle in SI units), with what the paper lacks.
 //!
 //! Loaded from and saved to TOML. Unknown keys are rejected; every field must be
@@ -71,7 +71,7 @@ pub struct Loads {
     /// Gravitational acceleration (m/s^2). Not in the paper: 9.81.
     pub g: f64,
     /// Rear vertical load (N, negative). Default: static load -(W - |Zf|) = -1428.53 N;
-    /// the paper uses Zr = Zf = -1005.3 N (MODEL.md section 6).
+    /// the paper uses Zr = Zf = -1005.3 N (docs/MODEL.md section 6).
     pub zr: f64,
     /// Front vertical load (N, negative). Table 2: -1005.3 N.
     pub zf: f64,
@@ -85,7 +85,7 @@ pub struct Steering {
     pub damper: f64,
 }
 
-/// Linear properties of one tyre, backed out of A1 rows 7-8 (MODEL.md section 6).
+/// Linear properties of one tyre, backed out of A1 rows 7-8 (docs/MODEL.md section 6).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TyreParams {

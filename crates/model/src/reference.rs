@@ -1,9 +1,9 @@
 //! Published reference numbers the model is held against, shipped with the crate.
 //!
 //! [`AppendixB`]: the paper's printed S1 matrices (Bonci et al. 2017, Appendix B),
-//! transcribed in `data/bonci2017_appendixB.json` (copied from motodyn's shared/data).
+//! transcribed in `data/bonci2017_appendixB.json`.
 //! `A1(x1) = c0 + c1 x1`, state order `[phi, delta, y1, psid, phid, deltad, Yr, Yf]`.
-//! MODEL.md section 7: B1 and A1 rows 7-8 are reproducible by a correct model; rows 3-6
+//! docs/MODEL.md section 7: B1 and A1 rows 7-8 are reproducible by a correct model; rows 3-6
 //! only with the (y1, y1) mass entry set to zero, a derivation slip in the paper.
 
 use crate::state::NX1;

@@ -1,4 +1,4 @@
-//! Scenarios: the lowside of SCENARIOS.md as a file, and its parts as input laws.
+//! Scenarios: the lowside of docs/SCENARIOS.md as a file, and its parts as input laws.
 //!
 //! A [`Scenario`] (TOML, unknown keys rejected) holds every number of a run: the
 //! turn (speed, roll), the rider's gains, the brake profile with its wheel-lock
@@ -50,7 +50,7 @@ pub struct Scenario {
     /// The steering lock.
     pub steering_lock: SteeringLockParams,
     /// Limits of an active-safety system's actuators, enforced by the closed loop
-    /// for every controller. The one optional section: SCENARIOS.md's values if
+    /// for every controller. The one optional section: docs/SCENARIOS.md's values if
     /// absent.
     #[serde(default)]
     pub actuators: Actuators,
@@ -81,7 +81,7 @@ pub struct Turn {
     pub roll: f64,
 }
 
-/// Gains of the rider's steering law (SCENARIOS.md).
+/// Gains of the rider's steering law (docs/SCENARIOS.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RiderGains {
@@ -123,7 +123,7 @@ pub struct SteeringLockParams {
     pub damping: f64,
 }
 
-/// What an active-safety system may do (SCENARIOS.md, "The controller problem"):
+/// What an active-safety system may do (docs/SCENARIOS.md, "The controller problem"):
 /// the brake only ever reduced from the rider's demand, and an added steering
 /// torque within these bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

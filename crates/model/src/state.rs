@@ -1,4 +1,4 @@
-//! The one place that defines the state layouts (MODEL.md section 1).
+//! The one place that defines the state layouts (docs/MODEL.md section 1).
 //!
 //! Models S, S3, S2 (eq. 36): `[phi, delta, x1, y1, psid, phid, deltad, thrd, thfd,
 //! Xr, Xf, Yr, Yf]`, inputs `[tau, Trw]`, pose `[psi, X, Y]` integrated beside it.

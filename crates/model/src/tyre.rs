@@ -1,4 +1,4 @@
-//! Tyres (MODEL.md section 4, the paper's eqs. 22-31).
+//! Tyres (docs/MODEL.md section 4, the paper's eqs. 22-31).
 //!
 //! Pure functions from the contact kinematics and the wheel spin to the steady
 //! forces X', Y'; the relaxation (eq. 31) lives in the model's state.
@@ -190,7 +190,7 @@ impl Tyre {
 /// alpha = 0, the lateral stiffness would be zero). The weights are taken as
 /// `sqrt(t_x^2 + eps^2) / sqrt(t_x^2 + t_y^2 + eps^2)` with `eps = 1e-6`: exactly 1 with
 /// zero derivative at zero slip (so the Jacobian at straight running is the pure-slip
-/// stiffnesses with no cross terms, MODEL.md section 4), and within 1e-6 relative of
+/// stiffnesses with no cross terms, docs/MODEL.md section 4), and within 1e-6 relative of
 /// eq. (30) once the slips exceed 1e-3.
 pub const SLIP_EPS: f64 = 1e-6;
 

@@ -1,8 +1,8 @@
 //! Reference values: the paper's Appendix B (Bonci et al. 2017), transcribed in
-//! `data/bonci2017_appendixB.json` (`motodyn_model::reference`) (from motodyn's shared/data). A1(x1) =
+//! `data/bonci2017_appendixB.json` (`motodyn_model::reference`). A1(x1) =
 //! c0 + c1 x1, state order [phi, delta, y1, psid, phid, deltad, Yr, Yf].
 //!
-//! MODEL.md section 7: B1 and A1 rows 7-8 are reproduced by the correct model; rows
+//! docs/MODEL.md section 7: B1 and A1 rows 7-8 are reproduced by the correct model; rows
 //! 3-6 only with the (y1, y1) mass entry Mr + Mf set to zero, a derivation slip in the
 //! paper. That change is made here, in this test alone.
 

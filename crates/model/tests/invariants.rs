@@ -1,4 +1,4 @@
-//! Physical invariants of the mechanics (MODEL.md section 7).
+//! Physical invariants of the mechanics (docs/MODEL.md section 7).
 //!
 //! With the tyre forces, the front vertical-load terms (Zf in Q_phi, Q_delta: they do
 //! not come from a potential), the inputs and the steering damper off, the motion is

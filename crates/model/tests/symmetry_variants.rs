@@ -1,5 +1,5 @@
 //! Mirror symmetry of S, S3, S2 and agreement of the variants with S where their
-//! assumptions hold (MODEL.md sections 5 and 7).
+//! assumptions hold (docs/MODEL.md sections 5 and 7).
 
 use motodyn_model::models::forward_ad;
 use motodyn_model::simulate::{FnInput, Integrator, Settings, simulate};
@@ -188,7 +188,7 @@ fn s1_is_the_jacobian_of_s_at_straight_running() {
 
 #[test]
 fn s1_weave_and_wobble_are_stable_at_moderate_speed() {
-    // MODEL.md section 7: the correct S1 has a stable weave and wobble (the paper's
+    // docs/MODEL.md section 7: the correct S1 has a stable weave and wobble (the paper's
     // printed A1 is unstable at every speed). Check the eigenvalues at 20 m/s via the
     // characteristic behaviour: a free response decays.
     let s1 = S1::new(&Params::default(), 20.0).unwrap();

@@ -1,4 +1,4 @@
-//! Tyre model checks (MODEL.md section 4, the paper's eqs. 22-31).
+//! Tyre model checks (docs/MODEL.md section 4, the paper's eqs. 22-31).
 
 use motodyn_model::Params;
 use motodyn_model::params::CombinedSlip;

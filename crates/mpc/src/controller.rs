@@ -28,7 +28,7 @@
 //! ```
 //!
 //! The loop, not the controller, enforces the rules that hold for every
-//! controller (SCENARIOS.md, "The controller problem"; limits from the
+//! controller (docs/SCENARIOS.md, "The controller problem"; limits from the
 //! scenario's `[actuators]`): the applied brake never exceeds the rider's demand
 //! (nor drives), `|tau_add| <= tau_add_max`, and `tau_add` changes by at most
 //! `tau_add_rate_max` times the control period from one step to the next. A

@@ -7,7 +7,7 @@
 //! The tyre-force states and the inputs enter `F` and stay as they are; the tyre
 //! equations (kinematics, slips, magic formula, relaxation) stay exact. Expanding `M`
 //! and `F` separately instead would make S2's mass matrix indefinite at large roll
-//! (MODEL.md section 5); expanding the solved `f` cannot.
+//! (docs/MODEL.md section 5); expanding the solved `f` cannot.
 
 use super::S;
 use super::s::impl_13_state_model;
