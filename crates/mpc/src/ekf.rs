@@ -37,11 +37,15 @@
 //! white noise at the sample rate, and the wheel speeds' tooth counting as a
 //! uniform quantization at both ends of a sample (`dtheta / (T sqrt(6))`).
 //!
-//! Cost (`cargo bench -p motodyn-mpc -- "one EKF update"`, one run with the MPC
-//! step): 122 us per control step against 276 us for the MPC's step; 225 us
-//! before the bias block was split off and the correction reused the
-//! prediction's linearization, with the same estimates (`tests/ekf.rs`: roll
-//! error RMS 0.738 against 0.756 deg).
+//! Cost (`cargo bench -p motodyn-mpc -- "one MPC step, Condensed QP, plant S |one
+//! EKF update"`, medians of one run): 71 us per control step against 304 us for the
+//! MPC's step (the MPC with the filter 1.23 times the MPC alone). Before, 122 us
+//! against 276 us in another run, with a linearization and an exponential per
+//! reading (three per step) and the Joseph form as two N x N triple products; the
+//! estimates agree (`tests/ekf.rs` on the reference lowside, plant friction 1,
+//! both with the gyros' calibration and without the warm-up: roll error RMS 0.125
+//! against 0.123 deg, max 2.36 against 2.32 deg, friction at 5.75 s 1.003 both), and `tests` below holds the reused transition to
+//! a fresh exponential at the moved point.
 
 use crate::controller::{ControllerError, LoopContext};
 use crate::estimator::{Estimate, Estimator, Friction};

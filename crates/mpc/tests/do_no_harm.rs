@@ -2,7 +2,10 @@
 //! production sensors never makes a ridden turn fall, nor leaves it more than
 //! 5 deg of roll from the rider-alone run, where the rider alone holds, for
 //! belief errors of friction +-20 %, total mass +-10 % and cornering stiffness
-//! +-20 %, alone and combined (the eight corners), in five turns.
+//! +-20 %, alone and combined (the eight corners), in five turns. The largest
+//! deviation: 0.48 deg (30 m/s, 40 deg, belief friction 1.2, mass 0.9,
+//! stiffness 1.2); 2.84 deg before the gyros' standstill calibration and the
+//! filter's warm-up (docs/SENSORS.md).
 //!
 //! Not yet held, so not in the grid: 40 m/s at 44 deg, 0.8 deg from the
 //! plant's largest steady roll. With the full state the MPC holds there for all
