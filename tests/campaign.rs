@@ -484,7 +484,8 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
 /// compared once: every field identical.) The MPC runs without its
 /// model-error estimate (`mpc.disturbance_time_constant = 0`) and with the
 /// front bound's margin over the trim's slip angle
-/// (`bounds.alpha_eq_front_margin_tracks = false`), as it was then;
+/// (`bounds.alpha_eq_front_margin_tracks = false`), steering from the first
+/// step (`bounds.tau_add_before_braking = true`), as it was then;
 /// the columns added since (`near_fall`, `max_roll_deviation_deg`) are not in
 /// the file.
 #[test]
@@ -499,7 +500,7 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
         )
         .replace(
             "lambda_rear_min = -0.15",
-            "alpha_eq_front_margin_tracks = false\nlambda_rear_min = -0.15",
+            "alpha_eq_front_margin_tracks = false\ntau_add_before_braking = true\nlambda_rear_min = -0.15",
         );
     assert_ne!(then, motodyn_mpc::settings::MPC_TOML);
     std::fs::write(&settings, then).unwrap();

@@ -83,6 +83,9 @@ pub struct Mpc<B> {
     /// than believed put the bound below what the steady turn needs, and the MPC
     /// leaned the bike in to obey it.)
     alpha_turn: f64,
+    /// Whether the rider has braked in this run (the added steering torque is
+    /// held at 0 until then unless `bounds.tau_add_before_braking`).
+    armed: bool,
 }
 
 impl<B> std::fmt::Debug for Mpc<B> {
@@ -111,6 +114,7 @@ impl<B: Bike> Mpc<B> {
             friction: (1.0, 1.0),
             alpha_margin: None,
             alpha_turn: 0.0,
+            armed: false,
             settings,
             prediction,
         }
@@ -349,6 +353,7 @@ impl<B: Bike> Mpc<B> {
     /// that does not solve falls back and is counted).
     pub fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         let start = Instant::now();
+        self.armed |= demand < 0.0 || self.settings.bounds.tau_add_before_braking;
         let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { x[i] } else { z });
         let v0 = SVector::<f64, NV>::from(self.last);
         let lin = self.prediction.linearize(&xa, &v0);
@@ -408,7 +413,7 @@ impl<B: Bike> Mpc<B> {
         // Never more brake than the rider, never drive; the torque within its limits.
         trw = trw.clamp(demand, 0.0);
         let m = self.settings.bounds.tau_add_max;
-        tau = tau.clamp(-m, m);
+        tau = if self.armed { tau.clamp(-m, m) } else { 0.0 };
         self.last = [trw, tau];
         // The drift at this state with the inputs now decided (the model is
         // affine in them), for the next step's model-error estimate.

@@ -268,6 +268,17 @@ pub struct Bounds {
     /// that put the bound below what the steady turn needs).
     #[serde(default = "d_true")]
     pub alpha_eq_front_margin_tracks: bool,
+    /// Whether the MPC adds steering torque before the rider first brakes.
+    /// `false` (the default) holds it at 0 until then: with no brake to
+    /// protect, the MPC can only add harm. Near the plant's limit, on a road
+    /// less grippy than believed, the filter's lateral speed is biased in a
+    /// way no sensor here can reveal in a steady turn (the friction and the
+    /// sideslip trade off: 1.9 against 3.5 m/s at 40 m/s and 44 deg with
+    /// friction 1.0 believed 1.2), and the MPC steering on that estimate
+    /// leaned the bike past the limit, where the rider alone holds
+    /// (`tests/do_no_harm.rs`). `true`: it steers from the first step.
+    #[serde(default)]
+    pub tau_add_before_braking: bool,
     /// Rear lambda soft lower limit (-).
     pub lambda_rear_min: f64,
     /// |phi - phi_t| soft limit (rad).

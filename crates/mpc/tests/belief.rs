@@ -137,7 +137,10 @@ fn the_controller_is_told_its_nominal_model_not_the_truth() {
 /// not hold, it predicted a drift that was not happening (its tyre forces
 /// growing toward the grippier road's) and steered against it with all its
 /// authority. With the estimate (`mpc.disturbance_time_constant`, the default
-/// 0.3 s) it holds, and brakes.
+/// 0.3 s) it holds, and brakes. (Both steering from the first step,
+/// `bounds.tau_add_before_braking = true`: by default the MPC adds no steering
+/// torque before the rider brakes, and then without the estimate it falls
+/// after the braking starts.)
 #[test]
 fn the_mpc_on_a_road_less_grippy_than_it_assumes_holds_with_its_model_error_estimate() {
     let s = with_belief(&Scenario::reference(), 1.0);
@@ -150,7 +153,9 @@ fn the_mpc_on_a_road_less_grippy_than_it_assumes_holds_with_its_model_error_esti
         "{:?}",
         rider.fall_time
     );
-    let mut without = MpcSettings::default();
+    let mut steering = MpcSettings::default();
+    steering.bounds.tau_add_before_braking = true;
+    let mut without = steering.clone();
     without.mpc.disturbance_time_constant = 0.0;
     let wrong = run_with(
         &s,
@@ -162,12 +167,21 @@ fn the_mpc_on_a_road_less_grippy_than_it_assumes_holds_with_its_model_error_esti
     let t = wrong.fall_time.expect("without the estimate the MPC falls");
     println!("plant friction 0.9, nominal 1.0, no model-error estimate: falls at {t:.3} s");
     assert!(t < 5.0, "it falls before braking starts: {t}");
-    let mpc = ControllerKind::Mpc(MpcSettings::default());
-    let with = run_with(&s, &truth, ModelKind::S, &mut mpc.build()).unwrap();
+    let with = run_with(
+        &s,
+        &truth,
+        ModelKind::S,
+        &mut ControllerKind::Mpc(steering).build(),
+    )
+    .unwrap();
     let ratio = with.brake_impulse_ratio(5.0, 6.5).unwrap();
     println!("with it: fall {:?}, brake ratio {ratio:.3}", with.fall_time);
     assert!(with.held(), "{:?}", with.fall_time);
     assert!(ratio > 0.1, "and it brakes: {ratio}");
+    // The shipped MPC (no steering before the brake) holds too.
+    let mpc = ControllerKind::Mpc(MpcSettings::default());
+    let shipped = run_with(&s, &truth, ModelKind::S, &mut mpc.build()).unwrap();
+    assert!(shipped.held(), "{:?}", shipped.fall_time);
     // The omniscient MPC on the same road holds.
     let knows = run_with(
         &Scenario::reference(),

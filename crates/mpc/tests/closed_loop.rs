@@ -96,8 +96,10 @@ fn settings_before_the_campaign() -> MpcSettings {
     m.solver.tol = 1e-6;
     m.solver.iterative_refinement = true;
     m.solver.form = motodyn_mpc::qp::QpForm::Sparse;
-    // Nor did it estimate its model's error then.
+    // Nor did it estimate its model's error then, and it steered from the
+    // first step.
     m.mpc.disturbance_time_constant = 0.0;
+    m.bounds.tau_add_before_braking = true;
     m
 }
 
