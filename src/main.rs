@@ -147,6 +147,12 @@ enum Command {
         /// unchanged).
         #[arg(long)]
         resume: bool,
+        /// Run only case N (the `case` column of results.csv) with every plant
+        /// and controller, and write the controller study's outputs for it
+        /// (summary, a CSV per run, the figures) into DIR: the drill-down from a
+        /// map cell to what happened.
+        #[arg(long, value_name = "N", conflicts_with = "resume")]
+        case: Option<usize>,
     },
     /// The lowside scenario (docs/SCENARIOS.md): trim, rider, brake, fall, for each model;
     /// CSVs, summary.json and the plots of the paper's Figs. 10-16 into a directory.
@@ -406,11 +412,27 @@ fn run(cli: Cli) -> Result<()> {
             out,
             threads,
             resume,
+            case,
         } => {
             if threads == Some(0) {
                 bail!("--threads must be at least 1");
             }
             let c = motodyn::campaign::Campaign::load(&file)?;
+            if let Some(k) = case {
+                writable_dir(&out)?;
+                let (setup, entries) = motodyn::campaign::runner::case_entries(&c, k)?;
+                let values: Vec<String> = c
+                    .axis_paths()
+                    .iter()
+                    .zip(&c.cases[k])
+                    .map(|(p, v)| format!("{p} = {v}"))
+                    .collect();
+                println!("{}: case {k} ({})", c.file.name, values.join(", "));
+                print!("{}", motodyn::mpc::table(&entries));
+                let written = motodyn::mpc::write_outputs(&setup.scenario, None, &entries, &out)?;
+                println!("wrote {} files into {}", written.len(), out.display());
+                return Ok(());
+            }
             let units = c.cases.len() * c.file.plants.len() * c.controllers.len();
             println!(
                 "{}: {} cases x {} plants x {} controllers = {units} runs",

@@ -672,3 +672,40 @@ kind = "grid"
     assert_eq!(vs.feasible, usize::from(rows[0].held()));
     assert!(report::summary_table(&summary).contains("vs reference"));
 }
+
+/// `motodyn campaign FILE --case N`: one case with every controller, as the
+/// controller study writes it, with the numbers of that case's rows; a file
+/// per controller label; a case out of range named.
+#[test]
+fn one_case_drilled_down_is_its_rows_with_the_studys_files() {
+    let c = small();
+    let k = 3;
+    let rows = run_case(&c, k).unwrap();
+    let (setup, entries) = motodyn::campaign::runner::case_entries(&c, k).unwrap();
+    assert_eq!(entries.len(), rows.len());
+    assert_eq!(setup.scenario.turn.roll, c.cases[k][0]);
+    for (e, r) in entries.iter().zip(&rows) {
+        assert_eq!(e.summary.controller, r.controller);
+        assert_eq!(e.summary.fall_time_s, r.fall_time_s, "{}", r.controller);
+        match (e.summary.brake_impulse_ratio, r.brake_impulse_ratio) {
+            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-12, "{}: {a} vs {b}", r.controller),
+            (a, b) => assert_eq!(a, b, "{}", r.controller),
+        }
+        assert_eq!(e.summary.cap_nm, r.cap_nm, "{}", r.controller);
+    }
+    let dir = tmp("drill");
+    let written = motodyn::mpc::write_outputs(&setup.scenario, None, &entries, &dir).unwrap();
+    for r in &rows {
+        let csv = dir.join(format!("s3_{}.csv", r.controller));
+        assert!(written.contains(&csv), "{} not written", csv.display());
+    }
+    assert!(dir.join("summary.json").exists() && dir.join("s3_roll.svg").exists());
+    let err = motodyn::campaign::runner::case_entries(&c, 99)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("no case 99") && err.contains("small.toml"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -495,6 +495,40 @@ y = "brake.peak"
             .count(),
         9
     );
+    // One case drilled down: the study's outputs, the case's numbers.
+    let one = dir.join("case2");
+    let (ok, stdout, err) = motodyn(&[
+        "campaign",
+        file.to_str().unwrap(),
+        "--case",
+        "2",
+        "--out",
+        one.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("case 2 (turn.speed = 40, brake.peak = 400)"),
+        "{stdout}"
+    );
+    assert!(one.join("s3_rider.csv").exists() && one.join("s3_fixed_cap_70.csv").exists());
+    let study: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(one.join("summary.json")).unwrap()).unwrap();
+    let row = csv.lines().nth(6).unwrap().to_string();
+    assert!(
+        row.starts_with("2,") && row.contains("fixed_cap_70"),
+        "{row}"
+    );
+    let ratio = study["runs"][1]["brake_impulse_ratio"].as_f64().unwrap();
+    assert!(row.contains(&ratio.to_string()), "{ratio} not in {row}");
+    let (ok, _, err) = motodyn(&[
+        "campaign",
+        file.to_str().unwrap(),
+        "--case",
+        "9",
+        "--out",
+        one.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("no case 9"), "{err}");
     // A changed campaign file is refused on resume.
     std::fs::write(&file, text.replace("400.0", "450.0")).unwrap();
     let (ok, _, err) = motodyn(&resume);

@@ -491,3 +491,42 @@ pub fn sort_rows(c: &Campaign, rows: &mut [Row]) {
         (r.case, p.unwrap_or(usize::MAX), k.unwrap_or(usize::MAX))
     });
 }
+
+/// One case of a campaign run with every plant and controller, as the
+/// controller study (`motodyn mpc`) writes its runs: the drill-down from a map
+/// cell or a row to what happened. Each entry's summary is named by the
+/// controller's campaign label (so `mpc_oracle` and `mpc_ekf` get files of
+/// their own); the best cap's entry is its best cap's run (or, if every cap
+/// falls, the smallest cap's).
+///
+/// # Errors
+/// `case` out of range; a controller's run fails (the error names it).
+pub fn case_entries(c: &Campaign, case: usize) -> Result<(Setup, Vec<crate::mpc::Entry>)> {
+    let setup = c.case(case)?;
+    let mut entries = Vec::new();
+    for &plant in &c.file.plants {
+        for (label, ctrl) in &c.controllers {
+            let (run, cap) = run_controller(&setup, plant, ctrl).map_err(|e| Error::Campaign {
+                path: c.origin.clone(),
+                field: format!("case {case}, {label} on {plant:?}"),
+                message: e.to_string(),
+            })?;
+            let model = match ctrl {
+                CampaignController::Builtin(k) | CampaignController::Oracle(k) => {
+                    match k.as_ref() {
+                        motodyn_mpc::builtin::ControllerKind::Mpc(s)
+                        | motodyn_mpc::builtin::ControllerKind::Lqr(s, _) => {
+                            Some(crate::mpc::model_name(s.mpc.prediction_model))
+                        }
+                        _ => None,
+                    }
+                }
+                _ => None,
+            };
+            let mut summary = summarize(&run, model, cap);
+            summary.controller = label.clone();
+            entries.push(crate::mpc::Entry { run, summary });
+        }
+    }
+    Ok((setup, entries))
+}
