@@ -2,7 +2,7 @@
 //! text, the shipped scenario, parameter and campaign files, the Python package
 //! and the documents name (`docs/...`, `scenarios/...`, `crates/...` and the
 //! like) exists in this repository, and nothing points outside it (a clone has
-//! no `../shared`).
+//! nothing beside it: no shared folder of specifications or data).
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -90,12 +90,17 @@ fn every_path_the_repository_names_is_in_it_and_none_points_outside() {
     let mut checked = 0;
     for f in &files {
         let rel = f.strip_prefix(root).unwrap_or(f).display().to_string();
-        if rel == "tests/docs.rs" {
-            continue;
-        }
         let text = fs::read_to_string(f).unwrap_or_default();
-        for bad in ["../shared", "shared/spec", "shared/data", "shared/paper"] {
-            if text.contains(bad) {
+        // Built here so that this file does not name them itself.
+        let shared = ["..", "/shared"].concat();
+        let outside_paths = [
+            shared.clone(),
+            format!("{}/spec", &shared[3..]),
+            format!("{}/data", &shared[3..]),
+            format!("{}/paper", &shared[3..]),
+        ];
+        for bad in &outside_paths {
+            if text.contains(bad.as_str()) {
                 outside.push(format!("{rel}: {bad}"));
             }
         }
