@@ -385,25 +385,37 @@ pub fn label(s: &RunSummary) -> String {
     }
 }
 
+/// The columns of the study's table (the terminal's and the report's).
+const TABLE_HEADER: [&str; 12] = [
+    "plant",
+    "controller",
+    "fall [s]",
+    "peak |phi| [deg]",
+    "peak |sigma_x,r|",
+    "peak |alpha_eq,f| [deg]",
+    "brake ratio",
+    "x1 end [m/s]",
+    "step ms med/p99/max",
+    "QP iters med/max",
+    "fallbacks",
+    "clamps",
+];
+
 /// The printed table.
 pub fn table(entries: &[Entry]) -> String {
-    let mut t = TextTable::new(&[
-        "plant",
-        "controller",
-        "fall [s]",
-        "peak |phi| [deg]",
-        "peak |sigma_x,r|",
-        "peak |alpha_eq,f| [deg]",
-        "brake ratio",
-        "x1 end [m/s]",
-        "step ms med/p99/max",
-        "QP iters med/max",
-        "fallbacks",
-        "clamps",
-    ]);
+    let mut t = TextTable::new(&TABLE_HEADER);
+    for row in table_rows(entries) {
+        t.row(row);
+    }
+    t.render()
+}
+
+/// The study's table, a row per run, formatted.
+fn table_rows(entries: &[Entry]) -> Vec<Vec<String>> {
+    let mut rows = Vec::new();
     for e in entries {
         let s = &e.summary;
-        t.row(vec![
+        rows.push(vec![
             s.plant.to_string(),
             label(s),
             opt(s.fall_time_s, 3),
@@ -421,7 +433,143 @@ pub fn table(entries: &[Entry]) -> String {
             s.clamps.total().to_string(),
         ]);
     }
-    t.render()
+    rows
+}
+
+/// What to look for in each of the study's figures.
+fn caption(name: &str) -> &'static str {
+    match name {
+        "roll" => {
+            "Roll angle (and yaw rate): where the controllers part from the rider, and the fall."
+        }
+        "slips" => {
+            "Tyre slips: the rear slip ratio and the front equivalent slip angle; past about 11 deg the front tyre is at its peak force and the steering runs to the lock."
+        }
+        "steering" => "Steering: angle, the rider's torque and the added torque.",
+        "speed" => "Forward speed: what the brake took.",
+        "brake" => "Rear torque: the rider's demand and what each controller applied.",
+        "estimate" => "The estimator against the truth: roll and friction.",
+        "trajectory" => "The path on the ground.",
+        _ => "",
+    }
+}
+
+/// The study as one page: what was run, what each controller knew, the
+/// table, the figures (the SVGs already written, inlined), the solver.
+fn study_report(
+    scenario: &Scenario,
+    settings: Option<&MpcSettings>,
+    entries: &[Entry],
+    svgs: &[PathBuf],
+) -> Result<motodyn_analysis::html::Page> {
+    use motodyn_analysis::html::{Page, utc};
+    use sha2::{Digest, Sha256};
+    let mut p = Page::new(&format!("Controller study: {}", scenario.name));
+    p.heading("What was run");
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let command: Vec<String> = std::env::args().collect();
+    p.table(
+        &["", ""],
+        &[
+            vec!["command".into(), command.join(" ")],
+            vec!["motodyn".into(), env!("CARGO_PKG_VERSION").into()],
+            vec!["date".into(), utc(secs)],
+            vec![
+                "scenario".into(),
+                format!("{}: {}", scenario.name, scenario.description),
+            ],
+        ],
+    );
+    let mut inputs = vec![(
+        "the scenario as run",
+        toml::to_string(scenario).unwrap_or_default(),
+    )];
+    if let Some(s) = settings {
+        inputs.push((
+            "the controller settings",
+            toml::to_string(s).unwrap_or_default(),
+        ));
+    }
+    for (what, text) in inputs {
+        let sha = Sha256::digest(text.as_bytes());
+        let hex: String = sha.iter().map(|b| format!("{b:02x}")).collect();
+        p.details(&format!("{what} (TOML, SHA-256 {hex})"), &text);
+    }
+    p.heading("What each controller knew");
+    let knew: Vec<Vec<String>> = entries
+        .iter()
+        .map(|e| {
+            let s = &e.summary;
+            vec![
+                s.plant.to_string(),
+                label(s),
+                s.nominal.clone(),
+                format!("{}", s.nominal_road_friction),
+                s.information.to_string(),
+                s.estimator.clone(),
+            ]
+        })
+        .collect();
+    p.table(
+        &[
+            "plant",
+            "controller",
+            "nominal parameters",
+            "friction it assumed",
+            "information",
+            "estimator",
+        ],
+        &knew,
+    );
+    p.heading("Results");
+    p.paragraph("Brake ratio: the applied over the demanded brake impulse, 5-6.5 s. Step times are this run's own.");
+    p.table(&TABLE_HEADER, &table_rows(entries));
+    p.heading("Figures");
+    for svg in svgs {
+        let text = std::fs::read_to_string(svg).map_err(io_err(svg))?;
+        let stem = svg.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        let name = stem.split_once('_').map_or(stem, |(_, n)| n);
+        let name = name.strip_prefix("prediction_").unwrap_or(name);
+        p.figure(&text, &format!("{stem}. {}", caption(name)))?;
+    }
+    let solver: Vec<Vec<String>> = entries
+        .iter()
+        .filter_map(|e| {
+            let s = &e.summary;
+            let q = s.qp_solve_ms?;
+            Some(vec![
+                s.plant.to_string(),
+                label(s),
+                format!("{:.3}/{:.3}/{:.3}", q.median, q.p99, q.max),
+                s.qp_iterations
+                    .map_or("-".into(), |i| format!("{:.0}/{:.0}", i.median, i.max)),
+                s.qp_status_counts.as_ref().map_or("-".into(), |m| {
+                    m.iter()
+                        .map(|(k, v)| format!("{k} {v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                }),
+                s.fallbacks.map_or("-".into(), |f| f.to_string()),
+            ])
+        })
+        .collect();
+    if !solver.is_empty() {
+        p.heading("The QP solver");
+        p.table(
+            &[
+                "plant",
+                "controller",
+                "solve ms med/p99/max",
+                "iterations med/max",
+                "statuses",
+                "fallbacks",
+            ],
+            &solver,
+        );
+    }
+    Ok(p)
 }
 
 #[derive(Serialize)]
@@ -522,6 +670,7 @@ pub fn write_outputs(
         run_table(&e.run).write_csv(&p)?;
         written.push(p);
     }
+    let before = written.len();
     let mut plants: Vec<&str> = entries.iter().map(|e| e.summary.plant).collect();
     plants.dedup();
     for plant in plants {
@@ -550,6 +699,14 @@ pub fn write_outputs(
             }
         }
     }
+    let svgs: Vec<PathBuf> = written[before..]
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .cloned()
+        .collect();
+    let p = dir.join("report.html");
+    study_report(scenario, settings, entries, &svgs)?.write(&p)?;
+    written.push(p);
     Ok(written)
 }
 

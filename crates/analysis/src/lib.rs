@@ -6,7 +6,9 @@
 //!   `name [unit]` header, built from a simulated trajectory or by hand;
 //! - [`plot`]: line figures of one or more stacked panels sharing the x axis, several
 //!   series per panel with a legend, written as PNG and SVG;
-//! - [`text`]: fixed-width text tables for the terminal.
+//! - [`text`]: fixed-width text tables for the terminal;
+//! - [`html`]: one self-contained HTML page per study (inline CSS and SVG, no
+//!   script, written atomically).
 //!
 //! Plots are headless: the DejaVu Sans font is compiled in (the `dejavu` crate) and
 //! registered with plotters' `ab_glyph` text renderer, so no system font lookup
@@ -15,6 +17,7 @@
 
 pub mod error;
 pub mod heatmap;
+pub mod html;
 pub mod plot;
 pub mod table;
 pub mod text;
