@@ -664,7 +664,11 @@ kind = "grid"
     assert_eq!(rows[0].controller, "oracle");
     assert_eq!(rows[0].peak_abs_phi_deg, Some(s.peak_abs_phi_deg));
     assert_eq!(rows[0].fell_before_braking, Some(false));
-    assert_ne!(rows[1].peak_abs_phi_deg, rows[0].peak_abs_phi_deg);
+    // (Neither steers before the brake at 5 s, so they part only after it.)
+    assert_ne!(
+        rows[1].peak_abs_alpha_eq_front_deg,
+        rows[0].peak_abs_alpha_eq_front_deg
+    );
     let summary = report::summarize(&c, &rows);
     assert_eq!(summary.reference.as_deref(), Some("oracle"));
     assert!(summary.controllers[0].against_reference.is_none());
