@@ -18,6 +18,7 @@ pub mod error;
 pub mod lowside;
 pub mod modes;
 pub mod mpc;
+pub mod report;
 pub mod sim;
 
 pub use error::{Error, Result};

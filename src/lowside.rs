@@ -282,6 +282,18 @@ impl LowsideResult {
 
     /// The summary as a text table.
     pub fn table(&self) -> String {
+        let (head, rows) = self.table_parts();
+        let refs: Vec<&str> = head.iter().map(String::as_str).collect();
+        let mut t = TextTable::new(&refs);
+        for row in rows {
+            t.row(row);
+        }
+        t.render()
+    }
+
+    /// The summary table's header and rows, formatted (the terminal's and the
+    /// report's).
+    fn table_parts(&self) -> (Vec<String>, Vec<Vec<String>>) {
         let mut head: Vec<String> = vec![
             "model".into(),
             "trim delta [deg]".into(),
@@ -301,8 +313,7 @@ impl LowsideResult {
             ]
             .map(String::from),
         );
-        let refs: Vec<&str> = head.iter().map(String::as_str).collect();
-        let mut t = TextTable::new(&refs);
+        let mut rows = Vec::new();
         for r in &self.runs {
             let s = &r.summary;
             let mut row = vec![
@@ -319,9 +330,9 @@ impl LowsideResult {
             row.push(format!("{:.0}", s.min_xr_n));
             row.push(format!("{:.2}", s.min_thrd_radps));
             row.push(format!("{:.1}", s.max_abs_delta_rad.to_degrees()));
-            t.row(row);
+            rows.push(row);
         }
-        t.render()
+        (head, rows)
     }
 }
 
@@ -352,10 +363,77 @@ pub fn write_outputs(result: &LowsideResult, dir: &Path) -> Result<Vec<PathBuf>>
     let p = dir.join("summary.txt");
     std::fs::write(&p, result.table()).map_err(io_err(&p))?;
     written.push(p);
+    let mut svgs = Vec::new();
     for (stem, fig) in figures(result) {
-        written.extend(fig.write(&dir.join(stem))?);
+        let [png, svg] = fig.write(&dir.join(stem))?;
+        svgs.push((stem, svg.clone()));
+        written.extend([png, svg]);
     }
+    let p = dir.join("report.html");
+    report(result, &svgs)?.write(&p)?;
+    written.push(p);
     Ok(written)
+}
+
+/// What to look for in each figure (the paper's Figs. 10-16 first).
+fn caption(stem: &str) -> &'static str {
+    match stem {
+        "fig10_trajectory" => {
+            "The paper's Fig. 10, the path: where the models part, and where each falls."
+        }
+        "fig11_rear_torque" => {
+            "Fig. 11, the rear torque: the rider's brake (shaded), the wheel-lock guard."
+        }
+        "fig12_roll_yaw" => {
+            "Fig. 12, roll and yaw rate: the fall, 89 deg of roll, and how S2 leaves S3 and S."
+        }
+        "fig13_rear_forces" => {
+            "Fig. 13, the rear tyre's lateral and longitudinal forces: the lateral force lost to the brake."
+        }
+        "fig14_rear_slips" => "Fig. 14, the rear theoretical slips sigma_x and sigma_y.",
+        "fig15_wheel_speeds" => {
+            "Fig. 15, the wheel speeds: the rear wheel slowing under the brake."
+        }
+        "fig16_speed" => "Fig. 16, the forward speed.",
+        "steer" => {
+            "Steering angle and torque: the front runs to the lock before the roll diverges."
+        }
+        "front_slip" => {
+            "The front tyre's equivalent slip angle: past about 11 deg it is at its peak force."
+        }
+        _ => "",
+    }
+}
+
+/// The lowside as one page: what was run, the summary table, the figures.
+fn report(
+    result: &LowsideResult,
+    svgs: &[(&str, PathBuf)],
+) -> Result<motodyn_analysis::html::Page> {
+    let s = &result.scenario;
+    let mut p = motodyn_analysis::html::Page::new(&format!("Lowside: {}", s.name));
+    crate::report::what_was_run(
+        &mut p,
+        vec![vec![
+            "scenario".into(),
+            format!("{}: {}", s.name, s.description),
+        ]],
+        &[(
+            "the scenario as run",
+            toml::to_string(s).unwrap_or_default(),
+        )],
+    );
+    p.heading("Summary");
+    p.paragraph("Each model from its own steady turn; the fall is |phi| reaching the scenario's fall angle.");
+    let (head, rows) = result.table_parts();
+    let refs: Vec<&str> = head.iter().map(String::as_str).collect();
+    p.table(&refs, &rows);
+    p.heading("Figures");
+    for (stem, svg) in svgs {
+        let text = std::fs::read_to_string(svg).map_err(io_err(svg))?;
+        p.figure(&text, caption(stem))?;
+    }
+    Ok(p)
 }
 
 /// Palette index per model, the same in every figure.

@@ -462,26 +462,8 @@ fn study_report(
     entries: &[Entry],
     svgs: &[PathBuf],
 ) -> Result<motodyn_analysis::html::Page> {
-    use motodyn_analysis::html::{Page, utc};
-    use sha2::{Digest, Sha256};
+    use motodyn_analysis::html::Page;
     let mut p = Page::new(&format!("Controller study: {}", scenario.name));
-    p.heading("What was run");
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let command: Vec<String> = std::env::args().collect();
-    p.table(
-        &["", ""],
-        &[
-            vec!["command".into(), command.join(" ")],
-            vec!["motodyn".into(), env!("CARGO_PKG_VERSION").into()],
-            vec!["date".into(), utc(secs)],
-            vec![
-                "scenario".into(),
-                format!("{}: {}", scenario.name, scenario.description),
-            ],
-        ],
-    );
     let mut inputs = vec![(
         "the scenario as run",
         toml::to_string(scenario).unwrap_or_default(),
@@ -492,11 +474,14 @@ fn study_report(
             toml::to_string(s).unwrap_or_default(),
         ));
     }
-    for (what, text) in inputs {
-        let sha = Sha256::digest(text.as_bytes());
-        let hex: String = sha.iter().map(|b| format!("{b:02x}")).collect();
-        p.details(&format!("{what} (TOML, SHA-256 {hex})"), &text);
-    }
+    crate::report::what_was_run(
+        &mut p,
+        vec![vec![
+            "scenario".into(),
+            format!("{}: {}", scenario.name, scenario.description),
+        ]],
+        &inputs,
+    );
     p.heading("What each controller knew");
     let knew: Vec<Vec<String>> = entries
         .iter()

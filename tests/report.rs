@@ -135,3 +135,48 @@ fn the_studys_page_is_self_contained_well_formed_and_says_what_summary_json_says
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_lowsides_page_shows_the_papers_figures_in_order_and_summary_jsons_numbers() {
+    let mut s = Scenario::reference();
+    s.models = vec![ModelKind::S3, ModelKind::S2];
+    let r = motodyn::lowside::run(&s, |_| {}).unwrap();
+    let dir = std::env::temp_dir().join(format!("motodyn-report-lowside-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    let files = motodyn::lowside::write_outputs(&r, &dir).unwrap();
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(files.contains(&dir.join("report.html")));
+    well_formed(&html).unwrap();
+    for bad in ["src=", "href=", "url(", "@import", "<script", "<link"] {
+        assert!(!html.contains(bad), "{bad}");
+    }
+    let svgs = files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .count();
+    assert_eq!(html.matches("<svg").count(), svgs);
+    // The paper's figures 10-16 first, in order.
+    let mut at = 0;
+    for k in 10..=16 {
+        let i = html[at..]
+            .find(&format!("The paper's Fig. {k}"))
+            .or_else(|| html[at..].find(&format!("Fig. {k},")))
+            .unwrap_or_else(|| panic!("Fig. {k} missing or out of order"));
+        at += i + 1;
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for run in json["runs"].as_array().unwrap() {
+        let fall = run["fall_time_s"].as_f64().unwrap();
+        assert!(
+            html.contains(&format!("<td class=\"num\">{fall:.3}</td>")),
+            "{fall}"
+        );
+        let yr = run["peak_abs_yr_n"].as_f64().unwrap();
+        assert!(
+            html.contains(&format!("<td class=\"num\">{yr:.0}</td>")),
+            "{yr}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
