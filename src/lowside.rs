@@ -430,8 +430,7 @@ fn report(
     p.table(&refs, &rows);
     p.heading("Figures");
     for (stem, svg) in svgs {
-        let text = std::fs::read_to_string(svg).map_err(io_err(svg))?;
-        p.figure(&text, caption(stem))?;
+        p.figure_file(svg, caption(stem))?;
     }
     Ok(p)
 }

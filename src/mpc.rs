@@ -513,11 +513,10 @@ fn study_report(
     p.table(&TABLE_HEADER, &table_rows(entries));
     p.heading("Figures");
     for svg in svgs {
-        let text = std::fs::read_to_string(svg).map_err(io_err(svg))?;
         let stem = svg.file_stem().and_then(|s| s.to_str()).unwrap_or("");
         let name = stem.split_once('_').map_or(stem, |(_, n)| n);
         let name = name.strip_prefix("prediction_").unwrap_or(name);
-        p.figure(&text, &format!("{stem}. {}", caption(name)))?;
+        p.figure_file(svg, &format!("{stem}. {}", caption(name)))?;
     }
     let solver: Vec<Vec<String>> = entries
         .iter()

@@ -56,6 +56,35 @@ fn well_formed(html: &str) -> Result<usize, String> {
     }
 }
 
+/// The checks every report passes: a page beside its outputs, written
+/// through a renamed file, well formed, fetching nothing from outside itself,
+/// with every SVG written inline and captioned. Returns the page.
+fn self_contained_page(dir: &std::path::Path, files: &[std::path::PathBuf]) -> String {
+    let page = dir.join("report.html");
+    assert!(files.contains(&page));
+    assert!(
+        !dir.join("report.html.tmp").exists(),
+        "written through a renamed file"
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    let n = well_formed(&html).unwrap();
+    println!("report.html: {} bytes, {n} elements", html.len());
+    // Nothing fetched from outside the file.
+    for bad in ["src=", "href=", "url(", "@import", "<script", "<link"] {
+        assert!(!html.contains(bad), "{bad}");
+    }
+    // Every figure written, inline.
+    let svgs = files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .count();
+    assert!(svgs >= 6, "{svgs}");
+    assert_eq!(html.matches("<svg").count(), svgs);
+    assert_eq!(html.matches("<figcaption>").count(), svgs);
+    html
+}
+
 #[test]
 fn the_well_formed_check_catches_what_it_should() {
     assert!(well_formed("<p><b>x</b></p><meta charset=\"utf-8\"><rect/>").is_ok());
@@ -87,28 +116,7 @@ fn the_studys_page_is_self_contained_well_formed_and_says_what_summary_json_says
     let dir = std::env::temp_dir().join(format!("motodyn-report-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
     let files = write_outputs(&s, Some(&MpcSettings::default()), &entries, &dir).unwrap();
-    let page = dir.join("report.html");
-    assert!(files.contains(&page));
-    assert!(
-        !dir.join("report.html.tmp").exists(),
-        "written through a renamed file"
-    );
-    let html = std::fs::read_to_string(&page).unwrap();
-    assert!(html.starts_with("<!DOCTYPE html>"));
-    let n = well_formed(&html).unwrap();
-    println!("report.html: {} bytes, {n} elements", html.len());
-    // Nothing fetched from outside the file.
-    for bad in ["src=", "href=", "url(", "@import", "<script", "<link"] {
-        assert!(!html.contains(bad), "{bad}");
-    }
-    // Every figure written, inline.
-    let svgs = files
-        .iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
-        .count();
-    assert!(svgs >= 6, "{svgs}");
-    assert_eq!(html.matches("<svg").count(), svgs);
-    assert_eq!(html.matches("<figcaption>").count(), svgs);
+    let html = self_contained_page(&dir, &files);
     // What was run, and the inputs in full.
     assert!(html.contains("<td>command</td>") && html.contains(env!("CARGO_PKG_VERSION")));
     assert!(html.contains("the scenario as run (TOML, SHA-256 "));
@@ -144,17 +152,7 @@ fn the_lowsides_page_shows_the_papers_figures_in_order_and_summary_jsons_numbers
     let dir = std::env::temp_dir().join(format!("motodyn-report-lowside-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
     let files = motodyn::lowside::write_outputs(&r, &dir).unwrap();
-    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
-    assert!(files.contains(&dir.join("report.html")));
-    well_formed(&html).unwrap();
-    for bad in ["src=", "href=", "url(", "@import", "<script", "<link"] {
-        assert!(!html.contains(bad), "{bad}");
-    }
-    let svgs = files
-        .iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
-        .count();
-    assert_eq!(html.matches("<svg").count(), svgs);
+    let html = self_contained_page(&dir, &files);
     // The paper's figures 10-16 first, in order.
     let mut at = 0;
     for k in 10..=16 {

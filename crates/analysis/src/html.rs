@@ -107,6 +107,18 @@ impl Page {
         Ok(())
     }
 
+    /// A figure from an SVG file already written (the study's own plots).
+    ///
+    /// # Errors
+    /// The file cannot be read or holds no `<svg` element.
+    pub fn figure_file(&mut self, svg: &Path, caption: &str) -> Result<()> {
+        let text = std::fs::read_to_string(svg).map_err(|source| AnalysisError::Io {
+            path: svg.display().to_string(),
+            source,
+        })?;
+        self.figure(&text, caption)
+    }
+
     /// A collapsed block of preformatted text (an input file, a log).
     pub fn details(&mut self, summary: &str, text: &str) {
         let _ = writeln!(
