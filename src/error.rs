@@ -43,6 +43,14 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A results directory that a report cannot be built from.
+    #[error("{path}: {message}")]
+    Report {
+        /// The file or directory.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {

@@ -7,6 +7,8 @@
 //! `summary.json` and the plots of the paper's Figs. 10-16.
 
 use crate::error::{Error, Result};
+use crate::report::{Input, Kind, RunRecord};
+use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Figure, Panel, Series};
 use motodyn_analysis::table::Table;
 use motodyn_analysis::text::{TextTable, opt};
@@ -16,12 +18,12 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{EventSignal, Outcome, Threshold, Trajectory, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{Bike, ModelKind, Params, S, S2, S3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The trim as reported in `summary.json`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrimSummary {
     /// Steering angle (rad).
     pub delta_rad: f64,
@@ -38,10 +40,10 @@ pub struct TrimSummary {
 }
 
 /// One model's figures.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
     /// Model name.
-    pub model: &'static str,
+    pub model: String,
     /// Its initial turn.
     pub trim: TrimSummary,
     /// Time |phi| reached the fall angle (s), null if it did not.
@@ -105,14 +107,19 @@ pub struct LowsideResult {
 }
 
 /// `summary.json`.
-#[derive(Debug, Serialize)]
-pub struct SummaryFile<'a> {
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SummaryFile {
+    /// What was run (absent from the summary handed to Python).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<crate::report::RunRecord>,
     /// Scenario name.
-    pub scenario: &'a str,
+    pub scenario: String,
     /// Its description.
-    pub description: &'a str,
+    pub description: String,
+    /// The angles whose first passing times each run reports (rad).
+    pub report_angles_rad: Vec<f64>,
     /// One entry per model.
-    pub runs: Vec<&'a RunSummary>,
+    pub runs: Vec<RunSummary>,
 }
 
 /// Name of a passing-time key: `t_phi60_s` for 60 deg.
@@ -222,7 +229,7 @@ fn finish<B: Bike>(
         traj.x.iter().map(g).fold(init, f)
     };
     let summary = RunSummary {
-        model: bike.name(),
+        model: bike.name().to_string(),
         trim: TrimSummary {
             delta_rad: trim.delta,
             y1_mps: trim.y1,
@@ -272,17 +279,19 @@ pub fn run(scenario: &Scenario, mut progress: impl FnMut(&ModelRun)) -> Result<L
 
 impl LowsideResult {
     /// The summary file's content.
-    pub fn summary(&self) -> SummaryFile<'_> {
+    pub fn summary(&self) -> SummaryFile {
         SummaryFile {
-            scenario: &self.scenario.name,
-            description: &self.scenario.description,
-            runs: self.runs.iter().map(|r| &r.summary).collect(),
+            run: None,
+            scenario: self.scenario.name.clone(),
+            description: self.scenario.description.clone(),
+            report_angles_rad: self.scenario.run.report_angles.clone(),
+            runs: self.runs.iter().map(|r| r.summary.clone()).collect(),
         }
     }
 
     /// The summary as a text table.
     pub fn table(&self) -> String {
-        let (head, rows) = self.table_parts();
+        let (head, rows) = table_parts(&self.summary().runs, &self.scenario.run.report_angles);
         let refs: Vec<&str> = head.iter().map(String::as_str).collect();
         let mut t = TextTable::new(&refs);
         for row in rows {
@@ -290,50 +299,49 @@ impl LowsideResult {
         }
         t.render()
     }
+}
 
-    /// The summary table's header and rows, formatted (the terminal's and the
-    /// report's).
-    fn table_parts(&self) -> (Vec<String>, Vec<Vec<String>>) {
-        let mut head: Vec<String> = vec![
-            "model".into(),
-            "trim delta [deg]".into(),
-            "trim tau [N m]".into(),
-            "fall [s]".into(),
-        ];
-        for &a in &self.scenario.run.report_angles {
-            head.push(format!("|phi|={:.0} deg [s]", a.to_degrees()));
-        }
-        head.extend(
-            [
-                "x1 at fall [m/s]",
-                "peak |Yr| [N]",
-                "min Xr [N]",
-                "min thrd [rad/s]",
-                "max |delta| [deg]",
-            ]
-            .map(String::from),
-        );
-        let mut rows = Vec::new();
-        for r in &self.runs {
-            let s = &r.summary;
-            let mut row = vec![
-                s.model.to_string(),
-                format!("{:.3}", s.trim.delta_rad.to_degrees()),
-                format!("{:.3}", s.trim.tau_nm),
-                opt(s.fall_time_s, 3),
-            ];
-            for &a in &self.scenario.run.report_angles {
-                row.push(opt(s.passing.get(&passing_key(a)).copied().flatten(), 3));
-            }
-            row.push(opt(s.x1_at_fall_mps, 2));
-            row.push(format!("{:.0}", s.peak_abs_yr_n));
-            row.push(format!("{:.0}", s.min_xr_n));
-            row.push(format!("{:.2}", s.min_thrd_radps));
-            row.push(format!("{:.1}", s.max_abs_delta_rad.to_degrees()));
-            rows.push(row);
-        }
-        (head, rows)
+/// The summary table's header and rows, formatted (the terminal's and the
+/// report's).
+fn table_parts(runs: &[RunSummary], angles: &[f64]) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut head: Vec<String> = vec![
+        "model".into(),
+        "trim delta [deg]".into(),
+        "trim tau [N m]".into(),
+        "fall [s]".into(),
+    ];
+    for &a in angles {
+        head.push(format!("|phi|={:.0} deg [s]", a.to_degrees()));
     }
+    head.extend(
+        [
+            "x1 at fall [m/s]",
+            "peak |Yr| [N]",
+            "min Xr [N]",
+            "min thrd [rad/s]",
+            "max |delta| [deg]",
+        ]
+        .map(String::from),
+    );
+    let mut rows = Vec::new();
+    for s in runs {
+        let mut row = vec![
+            s.model.to_string(),
+            format!("{:.3}", s.trim.delta_rad.to_degrees()),
+            format!("{:.3}", s.trim.tau_nm),
+            opt(s.fall_time_s, 3),
+        ];
+        for &a in angles {
+            row.push(opt(s.passing.get(&passing_key(a)).copied().flatten(), 3));
+        }
+        row.push(opt(s.x1_at_fall_mps, 2));
+        row.push(format!("{:.0}", s.peak_abs_yr_n));
+        row.push(format!("{:.0}", s.min_xr_n));
+        row.push(format!("{:.2}", s.min_thrd_radps));
+        row.push(format!("{:.1}", s.max_abs_delta_rad.to_degrees()));
+        rows.push(row);
+    }
+    (head, rows)
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
@@ -356,22 +364,34 @@ pub fn write_outputs(result: &LowsideResult, dir: &Path) -> Result<Vec<PathBuf>>
         r.table.write_csv(&p)?;
         written.push(p);
     }
-    let p = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&result.summary()).expect("summary serializes");
-    std::fs::write(&p, json + "\n").map_err(io_err(&p))?;
-    written.push(p);
     let p = dir.join("summary.txt");
     std::fs::write(&p, result.table()).map_err(io_err(&p))?;
     written.push(p);
-    let mut svgs = Vec::new();
+    let before = written.len();
     for (stem, fig) in figures(result) {
-        let [png, svg] = fig.write(&dir.join(stem))?;
-        svgs.push((stem, svg.clone()));
-        written.extend([png, svg]);
+        written.extend(fig.write(&dir.join(stem))?);
     }
-    let p = dir.join("report.html");
-    report(result, &svgs)?.write(&p)?;
+    let s = &result.scenario;
+    let mut inputs = vec![Input::new(
+        "the scenario as run",
+        None,
+        toml::to_string(s).unwrap_or_default(),
+    )];
+    if let Ok(params) = s.load_params() {
+        inputs.push(Input::new(
+            &format!("the parameters `{}`", s.params),
+            None,
+            params.to_toml_string(),
+        ));
+    }
+    let mut run = RunRecord::new(Kind::Lowside, inputs);
+    run.add_figures(dir, &written[before..], |stem| caption(stem).to_string());
+    let mut summary = result.summary();
+    summary.run = Some(run);
+    let p = dir.join("summary.json");
+    crate::report::write_json(&p, &summary)?;
     written.push(p);
+    written.push(crate::report::write(dir)?.0);
     Ok(written)
 }
 
@@ -405,34 +425,27 @@ fn caption(stem: &str) -> &'static str {
     }
 }
 
-/// The lowside as one page: what was run, the summary table, the figures.
-fn report(
-    result: &LowsideResult,
-    svgs: &[(&str, PathBuf)],
-) -> Result<motodyn_analysis::html::Page> {
-    let s = &result.scenario;
-    let mut p = motodyn_analysis::html::Page::new(&format!("Lowside: {}", s.name));
+/// The lowside as one page, from its `summary.json` (`file`) and the figures
+/// in `dir`: what was run, the summary table, the figures. Also returns the
+/// figures that were missing.
+pub fn report(dir: &Path, run: &RunRecord, file: SummaryFile) -> (Page, Vec<String>) {
+    let mut p = Page::new(&format!("Lowside: {}", file.scenario));
     crate::report::what_was_run(
         &mut p,
+        run,
         vec![vec![
             "scenario".into(),
-            format!("{}: {}", s.name, s.description),
+            format!("{}: {}", file.scenario, file.description),
         ]],
-        &[(
-            "the scenario as run",
-            toml::to_string(s).unwrap_or_default(),
-        )],
     );
     p.heading("Summary");
     p.paragraph("Each model from its own steady turn; the fall is |phi| reaching the scenario's fall angle.");
-    let (head, rows) = result.table_parts();
+    let (head, rows) = table_parts(&file.runs, &file.report_angles_rad);
     let refs: Vec<&str> = head.iter().map(String::as_str).collect();
     p.table(&refs, &rows);
     p.heading("Figures");
-    for (stem, svg) in svgs {
-        p.figure_file(svg, caption(stem))?;
-    }
-    Ok(p)
+    let missing = crate::report::figures(&mut p, dir, &run.figures, |_| true);
+    (p, missing)
 }
 
 /// Palette index per model, the same in every figure.
@@ -470,7 +483,9 @@ pub fn figures(result: &LowsideResult) -> Vec<(&'static str, Figure)> {
             p = p.band(a, b);
         }
         for r in runs {
-            p = p.series(Series::new(r.summary.model, r.traj.t.clone(), f(r)).color(color(r.kind)));
+            p = p.series(
+                Series::new(r.summary.model.as_str(), r.traj.t.clone(), f(r)).color(color(r.kind)),
+            );
         }
         p
     };
@@ -493,7 +508,8 @@ pub fn figures(result: &LowsideResult) -> Vec<(&'static str, Figure)> {
     let mut traj = Panel::new("-Y [m] (to the left)");
     for r in runs {
         let left: Vec<f64> = col("Y")(r).iter().map(|y| -y).collect();
-        traj = traj.series(Series::new(r.summary.model, col("X")(r), left).color(color(r.kind)));
+        traj = traj
+            .series(Series::new(r.summary.model.as_str(), col("X")(r), left).color(color(r.kind)));
     }
     let mut fig = Figure::new(
         format!("{name}: trajectory of A (Fig. 10)"),

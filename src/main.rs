@@ -92,11 +92,13 @@ enum Command {
         out: PathBuf,
     },
     /// Eigen-analysis across speed: modes named (weave, wobble, capsize, ...) and
-    /// tracked, critical speeds; modes.json, modes.csv, report.txt and plots into DIR.
+    /// tracked, critical speeds; modes.json, modes.csv, report.txt and plots into DIR
+    /// (several models: each in DIR/<model>/, compared on shared axes), then
+    /// summary.json and report.html.
     Modes {
-        /// Model: s1, s, s3, s2 or benchmark.
-        #[arg(long)]
-        model: String,
+        /// Model: s1, s, s3, s2 or benchmark; several comma separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        model: Vec<String>,
         /// Speeds FROM:TO:STEP (m/s).
         #[arg(long)]
         speeds: String,
@@ -153,6 +155,12 @@ enum Command {
         /// map cell to what happened.
         #[arg(long, value_name = "N", conflicts_with = "resume")]
         case: Option<usize>,
+    },
+    /// Rebuild DIR/report.html from the results in DIR (the output directory of
+    /// lowside, mpc, modes or campaign): its summary.json and figures.
+    Report {
+        /// The results directory.
+        dir: PathBuf,
     },
     /// The lowside scenario (docs/SCENARIOS.md): trim, rider, brake, fall, for each model;
     /// CSVs, summary.json and the plots of the paper's Figs. 10-16 into a directory.
@@ -356,25 +364,45 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => {
             writable_dir(&out)?;
-            let kind: ModelKind = model.parse()?;
+            let kinds = model
+                .iter()
+                .map(|m| m.trim().parse::<ModelKind>())
+                .collect::<std::result::Result<Vec<_>, _>>()?;
             let p = load_params(&params)?;
             let vs = modes::parse_speeds(&speeds).map_err(anyhow::Error::msg)?;
-            let bar = indicatif::ProgressBar::hidden();
-            bar.set_length(vs.len() as u64);
-            let start = std::time::Instant::now();
-            let sweep = modes::run(kind, p, &vs, roll.to_radians(), |done, _| {
-                // Show a bar only for sweeps that take longer than a second.
-                if bar.is_hidden() && start.elapsed().as_secs_f64() > 1.0 {
-                    bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-                }
-                bar.set_position(done as u64);
-            })?;
-            bar.finish_and_clear();
+            let mut sweeps = Vec::new();
+            for kind in kinds {
+                let bar = indicatif::ProgressBar::hidden();
+                bar.set_length(vs.len() as u64);
+                let start = std::time::Instant::now();
+                let sweep = modes::run(kind, p.clone(), &vs, roll.to_radians(), |done, _| {
+                    // Show a bar only for sweeps that take longer than a second.
+                    if bar.is_hidden() && start.elapsed().as_secs_f64() > 1.0 {
+                        bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+                    }
+                    bar.set_position(done as u64);
+                })?;
+                bar.finish_and_clear();
+                print!("{}", modes::report(&sweep));
+                sweeps.push(sweep);
+            }
             let shapes =
                 shapes_at.unwrap_or_else(|| vec![vs[0], vs[vs.len() / 2], vs[vs.len() - 1]]);
-            let files = modes::write_outputs(&sweep, &out, &shapes)?;
-            print!("{}", modes::report(&sweep));
+            let inputs = vec![motodyn::report::Input::new(
+                "the parameters",
+                params.as_deref(),
+                p.to_toml_string(),
+            )];
+            let files = modes::write_study(&sweeps, &out, &shapes, inputs)?;
             println!("wrote {} files into {}", files.len(), out.display());
+            Ok(())
+        }
+        Command::Report { dir } => {
+            let (path, missing) = motodyn::report::write(&dir)?;
+            for m in &missing {
+                eprintln!("warning: figure missing: {}", dir.join(m).display());
+            }
+            println!("wrote {}", path.display());
             Ok(())
         }
         Command::Mpc {
@@ -455,7 +483,7 @@ fn run(cli: Cli) -> Result<()> {
             let summary = motodyn::campaign::report::write_all(&c, &rows, &out)?;
             print!("{}", motodyn::campaign::report::summary_table(&summary));
             println!(
-                "{} rows in {compute:.1} s; wrote results.csv, summary.json, summary.txt, maps into {}",
+                "{} rows in {compute:.1} s; wrote results.csv, summary.json, summary.txt, maps, report.html into {}",
                 rows.len(),
                 out.display()
             );

@@ -3,12 +3,14 @@
 //! and plots (root locus, frequency / damping / real part against speed, mode shapes).
 
 use crate::error::{Error, Result};
+use crate::report::{Input, Kind, RunRecord};
+use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Bars, Figure, Markers, Panel, Series, colormap};
 use motodyn_analysis::text::TextTable;
 use motodyn_linearize::modes::Label;
 use motodyn_linearize::sweep::{Subject, Sweep, sweep};
 use motodyn_model::{ModelKind, Params};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Parse `FROM:TO:STEP` (m/s) into the speeds, both ends included.
@@ -237,12 +239,346 @@ pub fn modes_json(s: &Sweep) -> serde_json::Value {
     serde_json::to_value(&json).expect("modes serialize")
 }
 
-/// Write `modes.json`, `modes.csv`, `report.txt` and the plots into `dir`; mode
-/// shapes at `shape_speeds` (the nearest sweep points).
+/// Write `modes.json`, `modes.csv`, `report.txt` and the plots into `dir`, then
+/// `summary.json` and `report.html`; mode shapes at `shape_speeds` (the nearest
+/// sweep points).
 ///
 /// # Errors
 /// A file cannot be written.
 pub fn write_outputs(s: &Sweep, dir: &Path, shape_speeds: &[f64]) -> Result<Vec<PathBuf>> {
+    write_study(std::slice::from_ref(s), dir, shape_speeds, Vec::new())
+}
+
+/// A stability study of one or several sweeps (models) into `dir`: one sweep's
+/// files (as [`write_outputs`]) in `dir` itself; several, each in
+/// `dir/<model>/` and their frequency, damping and real part on shared axes in
+/// `dir/compare_modes_vs_speed.{png,svg}`; then `summary.json` (with `inputs`
+/// in its record) and `report.html`.
+///
+/// # Errors
+/// No sweep; a file cannot be written.
+pub fn write_study(
+    sweeps: &[Sweep],
+    dir: &Path,
+    shape_speeds: &[f64],
+    inputs: Vec<Input>,
+) -> Result<Vec<PathBuf>> {
+    if sweeps.is_empty() || sweeps.iter().any(|s| s.points.is_empty()) {
+        return Err(Error::Report {
+            path: dir.display().to_string(),
+            message: "a stability study needs at least one sweep with points".into(),
+        });
+    }
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let mut written = Vec::new();
+    let mut run = RunRecord::new(Kind::Modes, inputs);
+    let mut models = Vec::new();
+    let several = sweeps.len() > 1;
+    for s in sweeps {
+        let sub = if several {
+            s.model.to_ascii_lowercase()
+        } else {
+            String::new()
+        };
+        let files = write_model(s, &dir.join(&sub), shape_speeds)?;
+        run.add_figures(dir, &files, |stem| {
+            format!("{}: {}", s.model, caption(stem))
+        });
+        written.extend(files);
+        models.push(model_summary(s, &sub));
+    }
+    if several {
+        let files = compare_figure(sweeps).write(&dir.join("compare_modes_vs_speed"))?;
+        run.add_figures(dir, &files, |_| {
+            "The models on shared axes: weave (solid) and wobble (dashed) frequency and damping, every named mode's real part. Where the curves part, the models' assumptions stop holding.".into()
+        });
+        written.extend(files);
+    }
+    let p = dir.join("summary.json");
+    crate::report::write_json(
+        &p,
+        &StudyFile {
+            run: Some(run),
+            models,
+        },
+    )?;
+    written.push(p);
+    written.push(crate::report::write(dir)?.0);
+    Ok(written)
+}
+
+/// What to look for in a stability figure, from its file stem.
+fn caption(stem: &str) -> String {
+    match stem {
+        "root_locus" => "Root locus of the named modes, coloured by speed: a branch crossing into the right half plane is a mode losing its stability.".into(),
+        "modes_vs_speed" => "Frequency and damping ratio of weave and wobble, and every named mode's real part, against speed: the critical speeds are where a real part crosses zero.".into(),
+        s if s.starts_with("phasor_") => format!(
+            "{} mode shape as phasors at the chosen speeds: each state's complex amplitude over its typical size, the largest 1, turned so the reference state points right.",
+            s.trim_start_matches("phasor_").replace('_', " ")
+        ),
+        s if s.starts_with("shape_") => format!(
+            "{} mode shape: relative amplitude and phase of each state at the chosen speeds.",
+            s.trim_start_matches("shape_").replace('_', " ")
+        ),
+        _ => String::new(),
+    }
+}
+
+/// One named mode at one speed, as the report's table shows it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeRow {
+    /// Speed (m/s).
+    pub speed: f64,
+    /// The mode's name ("weave", "wobble 2", ...).
+    pub mode: String,
+    /// Real part (1/s).
+    pub re: f64,
+    /// |Imaginary part| (rad/s).
+    pub im: f64,
+    /// Frequency (Hz).
+    pub freq_hz: f64,
+    /// Damping ratio.
+    pub damping_ratio: f64,
+}
+
+/// A critical speed as the report shows it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CriticalRow {
+    /// The mode's name.
+    pub mode: String,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Frequency there (Hz).
+    pub freq_hz: f64,
+    /// True when the mode becomes unstable as the speed rises.
+    pub destabilizing: bool,
+}
+
+/// One model's part of a stability study's `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelSummary {
+    /// Model name.
+    pub model: String,
+    /// Its files' directory, relative to the study's ("" for one model).
+    pub dir: String,
+    /// Roll of the steady turns (rad).
+    pub roll_rad: f64,
+    /// Critical speeds, increasing.
+    pub critical_speeds: Vec<CriticalRow>,
+    /// The named modes at every speed of the sweep.
+    pub modes: Vec<ModeRow>,
+}
+
+/// A stability study's `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyFile {
+    /// What was run (present in every file motodyn writes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunRecord>,
+    /// One per model.
+    pub models: Vec<ModelSummary>,
+}
+
+fn model_summary(s: &Sweep, dir: &str) -> ModelSummary {
+    let named = named_tracks(s);
+    let mut modes = Vec::new();
+    for p in &s.points {
+        for (_, k, name) in &named {
+            let m = &p.modes[*k];
+            modes.push(ModeRow {
+                speed: p.speed,
+                mode: name.clone(),
+                re: m.re,
+                im: m.im.abs(),
+                freq_hz: m.freq_hz,
+                damping_ratio: m.damping_ratio,
+            });
+        }
+    }
+    ModelSummary {
+        model: s.model.to_string(),
+        dir: dir.to_string(),
+        roll_rad: s.points[0].roll,
+        critical_speeds: s
+            .critical
+            .iter()
+            .map(|c| CriticalRow {
+                mode: c.mode.to_string(),
+                speed: c.speed,
+                freq_hz: c.im.abs() / std::f64::consts::TAU,
+                destabilizing: c.destabilizing,
+            })
+            .collect(),
+        modes,
+    }
+}
+
+/// The models' weave and wobble frequency and damping and every named mode's
+/// real part, against speed, on shared axes (colour per model).
+fn compare_figure(sweeps: &[Sweep]) -> Figure {
+    let mut freq = Panel::new("frequency [Hz]");
+    let mut damp = Panel::new("damping ratio [-]").hline(0.0);
+    let mut real = Panel::new("real part [1/s]").hline(0.0);
+    for (i, s) in sweeps.iter().enumerate() {
+        let speeds: Vec<f64> = s.points.iter().map(|p| p.speed).collect();
+        for (label, k, name) in named_tracks(s) {
+            let col = |f: fn(&motodyn_linearize::eigen::Mode) -> f64| -> Vec<f64> {
+                s.points.iter().map(|p| f(&p.modes[k])).collect()
+            };
+            let legend = format!("{} {name}", s.model);
+            let styled = |series: Series| {
+                let series = series.color(i);
+                if label == Label::Wobble {
+                    series.dashed()
+                } else {
+                    series
+                }
+            };
+            if matches!(label, Label::Weave | Label::Wobble) {
+                freq = freq.series(styled(Series::new(
+                    legend.clone(),
+                    speeds.clone(),
+                    col(|m| m.freq_hz),
+                )));
+                damp = damp.series(styled(Series::new(
+                    legend.clone(),
+                    speeds.clone(),
+                    col(|m| m.damping_ratio),
+                )));
+            }
+            if label != Label::Castering {
+                real = real.series(styled(Series::new(legend, speeds.clone(), col(|m| m.re))));
+            }
+        }
+    }
+    let roll = sweeps[0].points[0].roll.to_degrees();
+    let names: Vec<&str> = sweeps.iter().map(|s| s.model).collect();
+    let mut fig = Figure::new(
+        format!(
+            "{} at {roll:.0} deg roll: the modes against speed",
+            names.join(", ")
+        ),
+        "speed [m/s]",
+    );
+    for p in [freq, damp, real] {
+        if !p.series.is_empty() {
+            fig = fig.panel(p);
+        }
+    }
+    fig
+}
+
+/// The stability study as one page, from its `summary.json` and the figures
+/// in `dir`: what was run, the critical speeds, per model its modes table per
+/// speed and its figures, the models compared. Also returns the figures that
+/// were missing.
+pub fn report_page(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<String>) {
+    let names: Vec<&str> = file.models.iter().map(|m| m.model.as_str()).collect();
+    let mut p = Page::new(&format!("Stability: {}", names.join(", ")));
+    let roll = file.models.first().map_or(0.0, |m| m.roll_rad.to_degrees());
+    crate::report::what_was_run(
+        &mut p,
+        run,
+        vec![
+            vec!["models".into(), names.join(", ")],
+            vec![
+                "roll of the steady turns [deg]".into(),
+                format!("{roll:.1}"),
+            ],
+        ],
+    );
+    p.heading("Critical speeds");
+    p.paragraph("Where a mode's real part crosses zero as the speed rises.");
+    let mut crit = Vec::new();
+    for m in &file.models {
+        for c in &m.critical_speeds {
+            crit.push(vec![
+                m.model.clone(),
+                c.mode.clone(),
+                format!("{:.3}", c.speed),
+                format!("{:.3}", c.freq_hz),
+                if c.destabilizing {
+                    "unstable above"
+                } else {
+                    "stable above"
+                }
+                .into(),
+            ]);
+        }
+    }
+    if crit.is_empty() {
+        p.paragraph("None in the range of speeds.");
+    } else {
+        p.table(
+            &[
+                "model",
+                "mode",
+                "speed [m/s]",
+                "frequency [Hz]",
+                "the mode is",
+            ],
+            &crit,
+        );
+    }
+    let mut missing = Vec::new();
+    for m in &file.models {
+        p.heading(&format!("{}: the modes per speed", m.model));
+        let (head, rows) = modes_table(m);
+        let refs: Vec<&str> = head.iter().map(String::as_str).collect();
+        let speeds = rows.len();
+        p.details_table(&format!("{} speeds, frequency [Hz], damping ratio and real part [1/s] of each named mode (open)", speeds), &refs, &rows);
+        let prefix = if m.dir.is_empty() {
+            String::new()
+        } else {
+            format!("{}/", m.dir)
+        };
+        missing.extend(crate::report::figures(&mut p, dir, &run.figures, |f| {
+            if m.dir.is_empty() {
+                !f.file.contains('/') && !f.file.starts_with("compare_")
+            } else {
+                f.file.starts_with(&prefix)
+            }
+        }));
+    }
+    if file.models.len() > 1 {
+        p.heading("The models compared");
+        missing.extend(crate::report::figures(&mut p, dir, &run.figures, |f| {
+            f.file.starts_with("compare_")
+        }));
+    }
+    (p, missing)
+}
+
+/// A model's modes table: a row per speed, per named mode its frequency,
+/// damping ratio and real part.
+fn modes_table(m: &ModelSummary) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut names: Vec<&str> = Vec::new();
+    for r in &m.modes {
+        if !names.contains(&r.mode.as_str()) {
+            names.push(&r.mode);
+        }
+    }
+    let mut head = vec!["speed [m/s]".to_string()];
+    for n in &names {
+        head.push(format!("{n} f [Hz]"));
+        head.push(format!("{n} zeta"));
+        head.push(format!("{n} re [1/s]"));
+    }
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    for chunk in m.modes.chunks(names.len().max(1)) {
+        let mut row = vec![format!("{:.2}", chunk[0].speed)];
+        for r in chunk {
+            row.push(format!("{:.3}", r.freq_hz));
+            row.push(format!("{:.4}", r.damping_ratio));
+            row.push(format!("{:.4}", r.re));
+        }
+        rows.push(row);
+    }
+    (head, rows)
+}
+
+/// One model's `modes.json`, `modes.csv`, `report.txt` and plots into `dir`.
+fn write_model(s: &Sweep, dir: &Path, shape_speeds: &[f64]) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let mut written = Vec::new();
     let json = modes_json(s);
@@ -443,6 +779,80 @@ pub fn figures(s: &Sweep, shape_speeds: &[f64]) -> Vec<(String, Figure)> {
                 .y_range(-190.0, 190.0),
         );
         figs.push((format!("shape_{}", name.replace(' ', "_")), fig));
+        if matches!(label, Label::Weave | Label::Wobble) {
+            figs.push((
+                format!("phasor_{}", name.replace(' ', "_")),
+                phasors(s, *k, name, r, reference, &picks, &title),
+            ));
+        }
     }
     figs
+}
+
+/// A mode's shape as phasors, a panel per chosen speed: each state's complex
+/// amplitude over its typical size (the largest 1), turned so that state `r`
+/// (`reference`) points along the positive real axis; states below 5 % of the
+/// largest are left out.
+fn phasors(
+    s: &Sweep,
+    k: usize,
+    name: &str,
+    r: usize,
+    reference: &str,
+    picks: &[usize],
+    title: &dyn Fn(&str) -> String,
+) -> Figure {
+    let circle: (Vec<f64>, Vec<f64>) = (0..=72)
+        .map(|i| {
+            let a = f64::from(i) * std::f64::consts::TAU / 72.0;
+            (a.cos(), a.sin())
+        })
+        .unzip();
+    let mut fig = Figure::new(
+        title(&format!(
+            "{name} mode shape as phasors (relative to {reference})"
+        )),
+        "real part (relative amplitude) [-]",
+    )
+    .with_x_range(-1.3, 1.3)
+    .equal_aspect();
+    fig.width = 760;
+    fig.panel_height = 560;
+    for &i in picks {
+        let m = &s.points[i].modes[k];
+        let turn = if m.shape[r].norm() > 0.0 {
+            m.shape[r].conj() / m.shape[r].norm()
+        } else {
+            faer::c64::new(1.0, 0.0)
+        };
+        let scaled: Vec<faer::c64> = m
+            .shape
+            .iter()
+            .zip(&s.scales)
+            .map(|(c, sc)| c * turn / *sc)
+            .collect();
+        let top = scaled
+            .iter()
+            .map(|c| c.norm())
+            .fold(0.0, f64::max)
+            .max(f64::MIN_POSITIVE);
+        let mut panel = Panel::new(format!("{:.1} m/s: imaginary part [-]", s.points[i].speed))
+            .y_range(-1.2, 1.2)
+            .series(
+                Series::new("", circle.0.clone(), circle.1.clone())
+                    .color(6)
+                    .dashed(),
+            );
+        for (j, c) in scaled.iter().enumerate() {
+            let c = c / top;
+            if c.norm() < 0.05 {
+                continue;
+            }
+            panel = panel
+                .series(Series::new(s.state_names[j], vec![0.0, c.re], vec![0.0, c.im]).color(j))
+                .note(c.re, c.im, format!(" {}", s.state_names[j]));
+        }
+        fig = fig.panel(panel);
+    }
+    fig
 }

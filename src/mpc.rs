@@ -4,6 +4,8 @@
 //! [`figures`] take the runs of any controller, built-in or a user's.
 
 use crate::error::{Error, Result};
+use crate::report::{Input, Kind, RunRecord};
+use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Corner, Figure, Panel, Series};
 use motodyn_analysis::table::{Table, signal_unit};
 use motodyn_analysis::text::{TextTable, opt};
@@ -15,7 +17,7 @@ use motodyn_mpc::builtin::ControllerKind;
 use motodyn_mpc::closed_loop::{Clamps, ClosedLoopRun, run_with};
 use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::settings::MpcSettings;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -23,7 +25,7 @@ use std::path::{Path, PathBuf};
 pub const BRAKE_WINDOW: (f64, f64) = (5.0, 6.5);
 
 /// Median, p99 and max of a list.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Spread {
     /// Median.
     pub median: f64,
@@ -34,7 +36,7 @@ pub struct Spread {
 }
 
 /// Median and max of the iterations.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Iterations {
     /// Median.
     pub median: f64,
@@ -43,14 +45,14 @@ pub struct Iterations {
 }
 
 /// One run's entry of `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
     /// Plant model.
-    pub plant: &'static str,
+    pub plant: String,
     /// The controller's name: "rider", "fixed_cap", "mpc", "lqr", or a user's.
     pub controller: String,
     /// The prediction model of a model-based controller (MPC, LQR; null otherwise).
-    pub prediction_model: Option<&'static str>,
+    pub prediction_model: Option<String>,
     /// The brake cap (fixed_cap only), N m.
     pub cap_nm: Option<f64>,
     /// The controller's nominal parameters: `"plant"` (it knew the plant's) or
@@ -59,7 +61,7 @@ pub struct RunSummary {
     /// The friction scale the controller assumed on its nominal parameters.
     pub nominal_road_friction: f64,
     /// What the controller read: `"full_state"` or `"sensors"`.
-    pub information: &'static str,
+    pub information: String,
     /// Its estimator (`"truth"` with the full state).
     pub estimator: String,
     /// How well the estimator knew the plant (null with the full state).
@@ -104,7 +106,7 @@ pub struct RunSummary {
 }
 
 /// How well an estimator knew the plant over a run.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EstimateSummary {
     /// RMS of the estimated minus the true roll over the control steps (deg).
     pub roll_error_rms_deg: f64,
@@ -211,13 +213,13 @@ pub fn summarize(
     let (sx, af) = (idx("sigma_x_r"), idx("alpha_eq_f"));
     let q = r.solver.as_ref();
     RunSummary {
-        plant: r.plant,
+        plant: r.plant.to_string(),
         controller: r.controller.clone(),
-        prediction_model: prediction,
+        prediction_model: prediction.map(str::to_string),
         cap_nm: cap,
         nominal: r.nominal.clone(),
         nominal_road_friction: r.nominal_road_friction,
-        information: r.information,
+        information: r.information.to_string(),
         estimator: r.estimator.clone(),
         estimate: estimate_summary(r),
         fall_time_s: r.fall_time,
@@ -344,7 +346,7 @@ pub fn study(
     for model in [settings.mpc.prediction_model, ModelKind::S2] {
         if out
             .iter()
-            .any(|e| e.summary.prediction_model == Some(model_name(model)))
+            .any(|e| e.summary.prediction_model.as_deref() == Some(model_name(model)))
         {
             continue;
         }
@@ -377,7 +379,11 @@ pub fn model_name(k: ModelKind) -> &'static str {
 
 /// A run's label in tables and legends.
 pub fn label(s: &RunSummary) -> String {
-    match (s.controller.as_str(), s.prediction_model, s.cap_nm) {
+    match (
+        s.controller.as_str(),
+        s.prediction_model.as_deref(),
+        s.cap_nm,
+    ) {
         ("fixed_cap", _, Some(c)) => format!("fixed cap {c:.0} N m"),
         ("mpc", Some(p), _) => format!("MPC ({p} prediction)"),
         ("lqr", Some(p), _) => format!("LQR ({p} model)"),
@@ -404,17 +410,17 @@ const TABLE_HEADER: [&str; 12] = [
 /// The printed table.
 pub fn table(entries: &[Entry]) -> String {
     let mut t = TextTable::new(&TABLE_HEADER);
-    for row in table_rows(entries) {
+    let runs: Vec<RunSummary> = entries.iter().map(|e| e.summary.clone()).collect();
+    for row in table_rows(&runs) {
         t.row(row);
     }
     t.render()
 }
 
 /// The study's table, a row per run, formatted.
-fn table_rows(entries: &[Entry]) -> Vec<Vec<String>> {
+fn table_rows(runs: &[RunSummary]) -> Vec<Vec<String>> {
     let mut rows = Vec::new();
-    for e in entries {
-        let s = &e.summary;
+    for s in runs {
         rows.push(vec![
             s.plant.to_string(),
             label(s),
@@ -454,39 +460,24 @@ fn caption(name: &str) -> &'static str {
     }
 }
 
-/// The study as one page: what was run, what each controller knew, the
-/// table, the figures (the SVGs already written, inlined), the solver.
-fn study_report(
-    scenario: &Scenario,
-    settings: Option<&MpcSettings>,
-    entries: &[Entry],
-    svgs: &[PathBuf],
-) -> Result<motodyn_analysis::html::Page> {
-    use motodyn_analysis::html::Page;
-    let mut p = Page::new(&format!("Controller study: {}", scenario.name));
-    let mut inputs = vec![(
-        "the scenario as run",
-        toml::to_string(scenario).unwrap_or_default(),
-    )];
-    if let Some(s) = settings {
-        inputs.push((
-            "the controller settings",
-            toml::to_string(s).unwrap_or_default(),
-        ));
-    }
+/// The study as one page, from its `summary.json` (`file`) and the figures in
+/// `dir`: what was run, what each controller knew, the table, the figures, the
+/// solver. Also returns the figures that were missing.
+pub fn report(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<String>) {
+    let runs = &file.runs;
+    let mut p = Page::new(&format!("Controller study: {}", file.scenario));
     crate::report::what_was_run(
         &mut p,
+        run,
         vec![vec![
             "scenario".into(),
-            format!("{}: {}", scenario.name, scenario.description),
+            format!("{}: {}", file.scenario, file.description),
         ]],
-        &inputs,
     );
     p.heading("What each controller knew");
-    let knew: Vec<Vec<String>> = entries
+    let knew: Vec<Vec<String>> = runs
         .iter()
-        .map(|e| {
-            let s = &e.summary;
+        .map(|s| {
             vec![
                 s.plant.to_string(),
                 label(s),
@@ -510,18 +501,12 @@ fn study_report(
     );
     p.heading("Results");
     p.paragraph("Brake ratio: the applied over the demanded brake impulse, 5-6.5 s. Step times are this run's own.");
-    p.table(&TABLE_HEADER, &table_rows(entries));
+    p.table(&TABLE_HEADER, &table_rows(runs));
     p.heading("Figures");
-    for svg in svgs {
-        let stem = svg.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-        let name = stem.split_once('_').map_or(stem, |(_, n)| n);
-        let name = name.strip_prefix("prediction_").unwrap_or(name);
-        p.figure_file(svg, &format!("{stem}. {}", caption(name)))?;
-    }
-    let solver: Vec<Vec<String>> = entries
+    let missing = crate::report::figures(&mut p, dir, &run.figures, |_| true);
+    let solver: Vec<Vec<String>> = runs
         .iter()
-        .filter_map(|e| {
-            let s = &e.summary;
+        .filter_map(|s| {
             let q = s.qp_solve_ms?;
             Some(vec![
                 s.plant.to_string(),
@@ -553,12 +538,33 @@ fn study_report(
             &solver,
         );
     }
-    Ok(p)
+    (p, missing)
+}
+
+/// A controller study's `summary.json` as the report reads it.
+#[derive(Debug, Clone, Deserialize)]
+pub struct StudyFile {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Its description.
+    #[serde(default)]
+    pub description: String,
+    /// One entry per run.
+    pub runs: Vec<RunSummary>,
+}
+
+/// The caption of one of the study's figures, from its file stem.
+fn figure_caption(stem: &str) -> String {
+    let name = stem.split_once('_').map_or(stem, |(_, n)| n);
+    let name = name.strip_prefix("prediction_").unwrap_or(name);
+    format!("{stem}. {}", caption(name))
 }
 
 #[derive(Serialize)]
 struct SummaryFile<'a> {
+    run: RunRecord,
     scenario: &'a str,
+    description: &'a str,
     controller_settings: Option<&'a MpcSettings>,
     runs: Vec<&'a RunSummary>,
 }
@@ -571,7 +577,7 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
 }
 
 fn stem(s: &RunSummary) -> String {
-    let c = match (s.controller.as_str(), s.prediction_model) {
+    let c = match (s.controller.as_str(), s.prediction_model.as_deref()) {
         ("mpc", Some(p)) => format!("mpc_{}", p.to_ascii_lowercase()),
         (c, _) => c.to_string(),
     };
@@ -637,15 +643,6 @@ pub fn write_outputs(
 ) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let mut written = Vec::new();
-    let p = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&SummaryFile {
-        scenario: &scenario.name,
-        controller_settings: settings,
-        runs: entries.iter().map(|e| &e.summary).collect(),
-    })
-    .expect("summary serializes");
-    std::fs::write(&p, json + "\n").map_err(io_err(&p))?;
-    written.push(p);
     let p = dir.join("summary.txt");
     std::fs::write(&p, table(entries)).map_err(io_err(&p))?;
     written.push(p);
@@ -655,7 +652,7 @@ pub fn write_outputs(
         written.push(p);
     }
     let before = written.len();
-    let mut plants: Vec<&str> = entries.iter().map(|e| e.summary.plant).collect();
+    let mut plants: Vec<&str> = entries.iter().map(|e| e.summary.plant.as_str()).collect();
     plants.dedup();
     for plant in plants {
         let mine = |e: &&Entry| e.summary.plant == plant;
@@ -664,7 +661,7 @@ pub fn write_outputs(
         let main: Vec<&Entry> = entries
             .iter()
             .filter(mine)
-            .filter(|e| e.summary.prediction_model != Some("S2"))
+            .filter(|e| e.summary.prediction_model.as_deref() != Some("S2"))
             .collect();
         let mpcs: Vec<&Entry> = entries
             .iter()
@@ -683,20 +680,46 @@ pub fn write_outputs(
             }
         }
     }
-    let svgs: Vec<PathBuf> = written[before..]
-        .iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
-        .cloned()
-        .collect();
-    let p = dir.join("report.html");
-    study_report(scenario, settings, entries, &svgs)?.write(&p)?;
+    let mut inputs = vec![Input::new(
+        "the scenario as run",
+        None,
+        toml::to_string(scenario).unwrap_or_default(),
+    )];
+    if let Ok(params) = scenario.load_params() {
+        inputs.push(Input::new(
+            &format!("the plant's parameters `{}`", scenario.params),
+            None,
+            params.to_toml_string(),
+        ));
+    }
+    if let Some(s) = settings {
+        inputs.push(Input::new(
+            "the controller settings",
+            None,
+            toml::to_string(s).unwrap_or_default(),
+        ));
+    }
+    let mut run = RunRecord::new(Kind::ControllerStudy, inputs);
+    run.add_figures(dir, &written[before..], figure_caption);
+    let p = dir.join("summary.json");
+    crate::report::write_json(
+        &p,
+        &SummaryFile {
+            run,
+            scenario: &scenario.name,
+            description: &scenario.description,
+            controller_settings: settings,
+            runs: entries.iter().map(|e| &e.summary).collect(),
+        },
+    )?;
     written.push(p);
+    written.push(crate::report::write(dir)?.0);
     Ok(written)
 }
 
 /// The figures of one plant's runs, overlaid.
 pub fn figures(entries: &[&Entry]) -> Vec<(&'static str, Figure)> {
-    let plant = entries.first().map_or("", |e| e.summary.plant);
+    let plant = entries.first().map_or("", |e| e.summary.plant.as_str());
     let idx = |n: &str| SIGNAL_NAMES.iter().position(|s| *s == n).unwrap_or(0);
     let panel = |label: &str, f: &dyn Fn(&motodyn_mpc::closed_loop::Sample) -> f64| {
         let mut p = Panel::new(label).band(BRAKE_WINDOW.0, BRAKE_WINDOW.1);

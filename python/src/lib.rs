@@ -337,7 +337,7 @@ fn lowside<'py>(
     d.set_item("summary", to_py(py, &result.summary())?)?;
     let series = PyDict::new(py);
     for r in &result.runs {
-        series.set_item(r.summary.model, table_dict(py, &r.table)?)?;
+        series.set_item(r.summary.model.as_str(), table_dict(py, &r.table)?)?;
     }
     d.set_item("series", series)?;
     Ok(d)

@@ -201,6 +201,8 @@ pub struct Campaign {
     pub origin: String,
     /// SHA-256 of the file's text (hex): `--resume` refuses a changed file.
     pub hash: String,
+    /// The file's text.
+    pub text: String,
     /// The base scenario.
     pub scenario: Scenario,
     /// The base parameters.
@@ -496,6 +498,7 @@ impl Campaign {
             file,
             origin: origin.to_string(),
             hash,
+            text: text.to_string(),
             scenario,
             params,
             controllers,

@@ -6,11 +6,13 @@
 use super::Campaign;
 use super::runner::{Outcome, Row};
 use crate::error::{Error, Result};
+use crate::report::{FigureRef, Input, Kind, RunRecord};
 use motodyn_analysis::heatmap::{Heatmap, Scale};
+use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Figure, Markers, Panel};
 use motodyn_analysis::text::TextTable;
 use plotters::style::RGBColor;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -104,7 +106,7 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
 }
 
 /// Median, 10th percentile and least of a list.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RatioStats {
     /// Median.
     pub median: f64,
@@ -115,7 +117,7 @@ pub struct RatioStats {
 }
 
 /// One controller on one plant over the campaign.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControllerSummary {
     /// Plant.
     pub plant: String,
@@ -159,7 +161,7 @@ pub struct ControllerSummary {
 }
 
 /// An estimator over the campaign's runs.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EstimateStats {
     /// Runs with an estimate.
     pub runs: usize,
@@ -176,7 +178,7 @@ pub struct EstimateStats {
 }
 
 /// A controller against the best constant cap of each case.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AgainstBestCap {
     /// Cases where some cap keeps the bike up.
     pub feasible: usize,
@@ -192,7 +194,7 @@ pub struct AgainstBestCap {
 }
 
 /// Two controllers on one plant: where one holds and the other does not.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PairSummary {
     /// Plant.
     pub plant: String,
@@ -207,7 +209,7 @@ pub struct PairSummary {
 }
 
 /// `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Campaign name.
     pub campaign: String,
@@ -410,28 +412,31 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
     }
 }
 
-/// The summary as a table.
-pub fn summary_table(s: &Summary) -> String {
-    let mut t = TextTable::new(&[
-        "plant",
-        "controller",
-        "cases",
-        "falls",
-        "before braking",
-        "near falls",
-        "prevented",
-        "no turn",
-        "errors",
-        "ratio med/p10/min",
-        "vs best cap",
-        "vs reference",
-        "worst roll [deg]",
-        "step p99/max [ms]",
-        "compute [s/case]",
-    ]);
+/// The per-controller table's columns (the terminal's and the report's).
+const CONTROLLER_HEADER: [&str; 15] = [
+    "plant",
+    "controller",
+    "cases",
+    "falls",
+    "before braking",
+    "near falls",
+    "prevented",
+    "no turn",
+    "errors",
+    "ratio med/p10/min",
+    "vs best cap",
+    "vs reference",
+    "worst roll [deg]",
+    "step p99/max [ms]",
+    "compute [s/case]",
+];
+
+/// The per-controller table, a row per plant and controller, formatted.
+fn controller_rows(s: &Summary) -> Vec<Vec<String>> {
+    let mut rows = Vec::new();
     let o = |c: &ControllerSummary, k: &str| c.outcomes.get(k).copied().unwrap_or(0);
     for c in &s.controllers {
-        t.row(vec![
+        rows.push(vec![
             c.plant.clone(),
             c.controller.clone(),
             c.cases.to_string(),
@@ -470,6 +475,15 @@ pub fn summary_table(s: &Summary) -> String {
             },
             format!("{:.2}", c.compute_s_per_case),
         ]);
+    }
+    rows
+}
+
+/// The summary as a table.
+pub fn summary_table(s: &Summary) -> String {
+    let mut t = TextTable::new(&CONTROLLER_HEADER);
+    for row in controller_rows(s) {
+        t.row(row);
     }
     let mut out = t.render();
     out.push('\n');
@@ -547,7 +561,32 @@ fn axis_label(path: &str) -> String {
 /// # Errors
 /// A figure cannot be written.
 pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>> {
+    Ok(maps_with_refs(c, rows, dir)?.0)
+}
+
+/// The maps, and the report's figures of them: one group per plant, map and
+/// kind (outcome, brake ratio, scatter), the controllers side by side.
+fn maps_with_refs(
+    c: &Campaign,
+    rows: &[Row],
+    dir: &Path,
+) -> Result<(Vec<PathBuf>, Vec<FigureRef>)> {
     let mut written = Vec::new();
+    let mut refs = Vec::new();
+    let mut add = |written: &mut Vec<PathBuf>, files: [PathBuf; 2], group: String, label: &str| {
+        if let Some(svg) = files
+            .iter()
+            .find(|p| p.extension().is_some_and(|e| e == "svg"))
+        {
+            let rel = svg.strip_prefix(dir).unwrap_or(svg);
+            refs.push(FigureRef {
+                file: rel.to_string_lossy().replace('\\', "/"),
+                caption: label.to_string(),
+                group: Some(group),
+            });
+        }
+        written.extend(files);
+    };
     let maps = dir.join("maps");
     let grid = matches!(c.file.design, super::Design::Grid {});
     for m in &c.file.maps {
@@ -615,7 +654,19 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                         scale: Scale::Risk,
                         bar_label: "falls and near falls".into(),
                     };
-                    written.extend(base.write(&maps.join(format!("{stem}_outcome")))?);
+                    let group = |what: &str| {
+                        format!(
+                            "plant {plant}, {} against {}: {what}",
+                            axis_label(&m.y),
+                            axis_label(&m.x)
+                        )
+                    };
+                    add(
+                        &mut written,
+                        base.write(&maps.join(format!("{stem}_outcome")))?,
+                        group("the fraction of cases that fall or nearly fall (0 to 1)"),
+                        label,
+                    );
                     let ratio = Heatmap {
                         title: title("median brake ratio where it holds"),
                         cells: ratios,
@@ -624,7 +675,12 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                         bar_label: "brake ratio".into(),
                         ..base
                     };
-                    written.extend(ratio.write(&maps.join(format!("{stem}_brake_ratio")))?);
+                    add(
+                        &mut written,
+                        ratio.write(&maps.join(format!("{stem}_brake_ratio")))?,
+                        group("the median brake ratio where it holds (0 to 1)"),
+                        label,
+                    );
                 } else {
                     let color = |r: &Row| match (r.outcome, r.held()) {
                         (Outcome::Ok, true) => RGBColor(26, 152, 80),
@@ -647,12 +703,21 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
                         axis_label(&m.x),
                     )
                     .panel(Panel::new(axis_label(&m.y)).markers(markers));
-                    written.extend(fig.write(&maps.join(format!("{stem}_scatter")))?);
+                    add(
+                        &mut written,
+                        fig.write(&maps.join(format!("{stem}_scatter")))?,
+                        format!(
+                            "plant {plant}, {} against {}: green holds, red falls or nearly falls, grey no turn, black error",
+                            axis_label(&m.y),
+                            axis_label(&m.x)
+                        ),
+                        label,
+                    );
                 }
             }
         }
     }
-    Ok(written)
+    Ok((written, refs))
 }
 
 /// Write `results.csv`, `summary.json`, `summary.txt` and the maps; returns the
@@ -663,14 +728,307 @@ pub fn write_maps(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<PathBuf>
 pub fn write_all(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Summary> {
     write_csv(c, rows, &dir.join("results.csv"))?;
     let s = summarize(c, rows);
-    let p = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&s).map_err(|e| Error::OutDir {
-        path: p.display().to_string(),
-        message: e.to_string(),
-    })?;
-    std::fs::write(&p, json + "\n").map_err(io(&p))?;
     let p = dir.join("summary.txt");
     std::fs::write(&p, summary_table(&s)).map_err(io(&p))?;
-    write_maps(c, rows, dir)?;
+    let (_, figures) = maps_with_refs(c, rows, dir)?;
+    let mut inputs = vec![Input::new(
+        "the campaign file",
+        Some(Path::new(&c.origin)),
+        c.text.clone(),
+    )];
+    inputs.push(Input::new(
+        "its base scenario as run",
+        None,
+        toml::to_string(&c.scenario).unwrap_or_default(),
+    ));
+    inputs.push(Input::new(
+        "its base parameters",
+        None,
+        c.params.to_toml_string(),
+    ));
+    let mut run = RunRecord::new(Kind::Campaign, inputs);
+    run.figures = figures;
+    crate::report::write_json(
+        &dir.join("summary.json"),
+        &SummaryFile {
+            run,
+            origin: &c.origin,
+            summary: &s,
+        },
+    )?;
+    crate::report::write(dir)?;
     Ok(s)
+}
+
+#[derive(Serialize)]
+struct SummaryFile<'a> {
+    run: RunRecord,
+    origin: &'a str,
+    #[serde(flatten)]
+    summary: &'a Summary,
+}
+
+/// A campaign's `summary.json` as the report reads it.
+#[derive(Debug, Clone, Deserialize)]
+pub struct CampaignFileSummary {
+    /// Where the campaign file was read from.
+    pub origin: String,
+    /// The summary.
+    #[serde(flatten)]
+    pub summary: Summary,
+}
+
+/// How many worst cases the report lists per kind.
+const WORST: usize = 10;
+
+/// The campaign as one page, from its `summary.json` (`file`), the rows of
+/// `results.jsonl` and the maps in `dir`: what was run, the per-controller
+/// table, the maps side by side, the pair table, the worst cases with the
+/// command that reruns each. Also returns the figures that were missing.
+pub fn report(dir: &Path, run: &RunRecord, file: CampaignFileSummary) -> (Page, Vec<String>) {
+    let s = &file.summary;
+    let mut p = Page::new(&format!("Campaign: {}", s.campaign));
+    crate::report::what_was_run(
+        &mut p,
+        run,
+        vec![
+            vec![
+                "campaign".into(),
+                format!("{} ({})", s.campaign, file.origin),
+            ],
+            vec!["cases".into(), s.cases.to_string()],
+            vec!["axes".into(), s.axes.join(", ")],
+            vec![
+                "reference".into(),
+                s.reference.clone().unwrap_or_else(|| "-".into()),
+            ],
+        ],
+    );
+    p.heading("Per controller");
+    p.paragraph("\"vs best cap\": of the cases where some constant cap holds, those where the controller brakes at least the best cap's ratio less 0.02, and its falls there. Brake ratio: applied over demanded brake impulse, 5-6.5 s, over the cases it holds.");
+    p.table(&CONTROLLER_HEADER, &controller_rows(s));
+    let estimators: Vec<Vec<String>> = s
+        .controllers
+        .iter()
+        .filter_map(|c| {
+            let e = c.estimate.as_ref()?;
+            Some(vec![
+                c.plant.clone(),
+                c.controller.clone(),
+                e.runs.to_string(),
+                format!("{:.2}", e.worst_roll_error_rms_deg),
+                format!("{:.2}", e.worst_roll_error_max_deg),
+                format!("{}/{}", e.friction_within_10_percent, e.slip_runs),
+            ])
+        })
+        .collect();
+    if !estimators.is_empty() {
+        p.heading("The estimators");
+        p.table(
+            &[
+                "plant",
+                "controller",
+                "runs",
+                "worst roll error RMS [deg]",
+                "worst roll error [deg]",
+                "friction within 10 % after slip",
+            ],
+            &estimators,
+        );
+    }
+    p.heading("Maps");
+    p.paragraph("Every controller's map side by side, on one colour scale per row.");
+    let mut missing = Vec::new();
+    let mut groups: Vec<&str> = Vec::new();
+    for f in &run.figures {
+        if let Some(g) = f.group.as_deref()
+            && !groups.contains(&g)
+        {
+            groups.push(g);
+        }
+    }
+    for g in groups {
+        p.paragraph(g);
+        p.begin_row();
+        missing.extend(crate::report::figures(&mut p, dir, &run.figures, |f| {
+            f.group.as_deref() == Some(g)
+        }));
+        p.end_row();
+    }
+    p.heading("Pairs");
+    p.paragraph("Cases where one controller holds and the other falls or fails.");
+    let pairs: Vec<Vec<String>> = s
+        .pairs
+        .iter()
+        .map(|q| {
+            vec![
+                q.plant.clone(),
+                q.a.clone(),
+                q.b.clone(),
+                q.a_holds_b_not.len().to_string(),
+                q.b_holds_a_not.len().to_string(),
+                cases_list(&q.a_holds_b_not),
+                cases_list(&q.b_holds_a_not),
+            ]
+        })
+        .collect();
+    p.table(
+        &[
+            "plant",
+            "a",
+            "b",
+            "a holds, b not",
+            "b holds, a not",
+            "cases (a holds)",
+            "cases (b holds)",
+        ],
+        &pairs,
+    );
+    p.heading("Worst cases");
+    let jsonl = dir.join("results.jsonl");
+    match std::fs::read_to_string(&jsonl) {
+        Err(e) => p.paragraph(&format!(
+            "The worst cases need {}, which could not be read ({e}).",
+            jsonl.display()
+        )),
+        Ok(text) => {
+            let rows: Vec<Row> = text
+                .lines()
+                .filter_map(|l| serde_json::from_str(l).ok())
+                .collect();
+            worst_cases(&mut p, &file, &rows);
+        }
+    }
+    (p, missing)
+}
+
+fn cases_list(v: &[usize]) -> String {
+    let shown: Vec<String> = v.iter().take(20).map(usize::to_string).collect();
+    let more = if v.len() > 20 {
+        format!(" and {} more", v.len() - 20)
+    } else {
+        String::new()
+    };
+    format!("{}{more}", shown.join(", "))
+}
+
+/// The falls where a cap holds and the largest brake given away against the
+/// best cap, each with the command that reruns the case.
+fn worst_cases(p: &mut Page, file: &CampaignFileSummary, rows: &[Row]) {
+    let best: BTreeMap<(&str, usize), &Row> = rows
+        .iter()
+        .filter(|r| r.controller == "best_cap")
+        .map(|r| ((r.plant.as_str(), r.case), r))
+        .collect();
+    if best.is_empty() {
+        p.paragraph("The campaign has no best_cap controller: no case to compare with.");
+        return;
+    }
+    let holds = |r: &Row| {
+        best.get(&(r.plant.as_str(), r.case))
+            .filter(|b| b.held() && b.cap_nm.is_some())
+            .copied()
+    };
+    let values = |r: &Row| {
+        r.values
+            .iter()
+            .map(|(k, v)| format!("{k} = {:.4}", shown(k, *v)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let command = |case: usize| {
+        format!(
+            "motodyn campaign {} --case {case} --out case{case}",
+            file.origin
+        )
+    };
+    let mut falls: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.controller != "best_cap" && r.controller != "rider")
+        .filter(|r| !r.held() && holds(r).is_some())
+        .collect();
+    falls.sort_by_key(|r| (r.case, r.plant.clone(), r.controller.clone()));
+    p.paragraph(&format!(
+        "Falls, near falls and failures where a constant cap holds: {} (the first {WORST} listed; angles in deg).",
+        falls.len()
+    ));
+    if !falls.is_empty() {
+        let t: Vec<Vec<String>> = falls
+            .iter()
+            .take(WORST)
+            .map(|r| {
+                vec![
+                    r.case.to_string(),
+                    r.plant.clone(),
+                    r.controller.clone(),
+                    values(r),
+                    if r.fell() {
+                        "fall"
+                    } else if r.nearly_fell() {
+                        "near fall"
+                    } else {
+                        r.outcome.name()
+                    }
+                    .into(),
+                    command(r.case),
+                ]
+            })
+            .collect();
+        p.table(
+            &[
+                "case",
+                "plant",
+                "controller",
+                "case values",
+                "what happened",
+                "rerun",
+            ],
+            &t,
+        );
+    }
+    let mut given: Vec<(f64, &Row, &Row)> = rows
+        .iter()
+        .filter(|r| r.controller != "best_cap" && r.controller != "rider" && r.held())
+        .filter_map(|r| {
+            let b = holds(r)?;
+            Some((b.brake_impulse_ratio? - r.brake_impulse_ratio?, r, b))
+        })
+        .filter(|(d, _, _)| *d > 0.0)
+        .collect();
+    given.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.case.cmp(&b.1.case)));
+    p.paragraph(&format!(
+        "The largest brake given away: the best cap's brake ratio less the controller's, where both hold ({} cases give some away; the {WORST} largest).",
+        given.len()
+    ));
+    if !given.is_empty() {
+        let t: Vec<Vec<String>> = given
+            .iter()
+            .take(WORST)
+            .map(|(d, r, b)| {
+                vec![
+                    r.case.to_string(),
+                    r.plant.clone(),
+                    r.controller.clone(),
+                    values(r),
+                    format!("{:.3}", r.brake_impulse_ratio.unwrap_or(f64::NAN)),
+                    format!("{:.3}", b.brake_impulse_ratio.unwrap_or(f64::NAN)),
+                    format!("{d:.3}"),
+                    command(r.case),
+                ]
+            })
+            .collect();
+        p.table(
+            &[
+                "case",
+                "plant",
+                "controller",
+                "case values",
+                "its ratio",
+                "best cap's",
+                "given away",
+                "rerun",
+            ],
+            &t,
+        );
+    }
 }

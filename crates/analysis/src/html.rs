@@ -36,7 +36,9 @@ h1{font-size:1.6em}h2{font-size:1.25em;margin-top:1.8em;border-bottom:1px solid 
 table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px solid #bbb;padding:0.25em 0.6em}\
 th{background:#eee}td.num{text-align:right;font-variant-numeric:tabular-nums}\
 figure{margin:1.5em 0}figure svg{max-width:100%;height:auto}figcaption{font-size:0.9em;color:#444}\
-pre{background:#f6f6f6;padding:0.6em;overflow-x:auto;font-size:0.85em}details{margin:0.5em 0}";
+pre{background:#f6f6f6;padding:0.6em;overflow-x:auto;font-size:0.85em}details{margin:0.5em 0}\
+.row{display:flex;flex-wrap:wrap;gap:1em}.row figure{flex:1 1 30%;min-width:300px;margin:0.5em 0}\
+.wide{overflow-x:auto}p.missing{color:#a00;border-left:4px solid #a00;padding-left:0.6em}";
 
 /// A page being built: blocks in reading order.
 #[derive(Debug, Clone, Default)]
@@ -66,9 +68,46 @@ impl Page {
         let _ = writeln!(self.body, "<p>{}</p>", escape(text));
     }
 
+    /// A line of preformatted text (a command to run).
+    pub fn code(&mut self, text: &str) {
+        let _ = writeln!(self.body, "<pre>{}</pre>", escape(text));
+    }
+
     /// A table; cells that read as numbers are right-aligned.
     pub fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
-        self.body.push_str("<table>\n<thead><tr>");
+        self.table_markup(header, rows);
+    }
+
+    /// A table collapsed under `summary` (a long one, read on demand).
+    pub fn details_table(&mut self, summary: &str, header: &[&str], rows: &[Vec<String>]) {
+        let _ = writeln!(self.body, "<details><summary>{}</summary>", escape(summary));
+        self.table_markup(header, rows);
+        self.body.push_str("</details>\n");
+    }
+
+    /// Figures side by side (wrapping on a narrow screen) until [`Page::end_row`].
+    pub fn begin_row(&mut self) {
+        self.body.push_str("<div class=\"row\">\n");
+    }
+
+    /// The end of [`Page::begin_row`]'s figures.
+    pub fn end_row(&mut self) {
+        self.body.push_str("</div>\n");
+    }
+
+    /// Where a figure should be and is not: its file and why.
+    pub fn missing(&mut self, file: &str, why: &str) {
+        let _ = writeln!(
+            self.body,
+            "<p class=\"missing\">Figure missing: {} ({})</p>",
+            escape(file),
+            escape(why)
+        );
+    }
+
+    fn table_markup(&mut self, header: &[&str], rows: &[Vec<String>]) {
+        self.body
+            .push_str("<div class=\"wide\"><table>\n<thead><tr>");
         for h in header {
             let _ = write!(self.body, "<th>{}</th>", escape(h));
         }
@@ -82,7 +121,7 @@ impl Page {
             }
             self.body.push_str("</tr>\n");
         }
-        self.body.push_str("</tbody>\n</table>\n");
+        self.body.push_str("</tbody>\n</table></div>\n");
     }
 
     /// A figure from an SVG document (its XML declaration and doctype
@@ -154,8 +193,14 @@ impl Page {
             let p = p.display().to_string();
             move |e: std::io::Error| AnalysisError::Io { path: p, source: e }
         };
-        std::fs::write(&tmp, self.render()).map_err(io(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(io(path))
+        if let Err(e) = std::fs::write(&tmp, self.render()) {
+            std::fs::remove_file(&tmp).ok();
+            return Err(io(&tmp)(e));
+        }
+        std::fs::rename(&tmp, path).map_err(|e| {
+            std::fs::remove_file(&tmp).ok();
+            io(path)(e)
+        })
     }
 }
 

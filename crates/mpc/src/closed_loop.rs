@@ -122,7 +122,7 @@ pub struct SolverStats {
 }
 
 /// How often the loop clamped a command, per rule.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Clamps {
     /// Brake commands outside `[demand, 0]` (more brake than the rider, or drive).
     pub brake: usize,
