@@ -342,6 +342,12 @@ fn the_campaigns_page_has_its_table_maps_side_by_side_and_worst_cases_with_their
         );
         assert!(html.contains(&row), "{row}");
     }
+    // What each controller knew.
+    assert!(
+        html.contains("What each controller knew")
+            && html.contains("hindsight: the largest of 4 caps")
+    );
+    assert_eq!(summary["knew"].as_array().unwrap().len(), 3);
     // Three controllers' maps per row, two rows (outcome, brake ratio).
     assert_eq!(html.matches("<div class=\"row\">").count(), 2);
     assert!(html.contains("the fraction of cases that fall or nearly fall (0 to 1)"));

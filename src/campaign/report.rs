@@ -225,6 +225,75 @@ pub struct Summary {
     pub pairs: Vec<PairSummary>,
     /// The reference controller every other is compared with (null without).
     pub reference: Option<String>,
+    /// What each controller knew.
+    #[serde(default)]
+    pub knew: Vec<Knew>,
+}
+
+/// What a campaign's controller knew of the plant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Knew {
+    /// Its label.
+    pub controller: String,
+    /// The parameters it was designed on.
+    pub parameters: String,
+    /// What it read.
+    pub information: String,
+}
+
+/// What each of the campaign's controllers knew: its parameters (the plant's,
+/// or the belief of the base scenario's `[controller]` section, which the axes
+/// do not reach) and what it read.
+fn knew(c: &Campaign) -> Vec<Knew> {
+    use super::CampaignController as C;
+    use motodyn_mpc::builtin::ControllerKind as K;
+    use motodyn_mpc::settings::EstimatorKind;
+    let belief = match &c.scenario.controller {
+        None => "the plant's own (no [controller] section)".to_string(),
+        Some(b) => format!(
+            "`{}` at road friction {}",
+            c.scenario.nominal_label(),
+            b.road_friction
+        ),
+    };
+    let reads = |s: &motodyn_mpc::settings::MpcSettings| match s.estimator.kind {
+        EstimatorKind::Truth => "the full state".to_string(),
+        EstimatorKind::Ekf => "the scenario's sensors, through the EKF".to_string(),
+    };
+    c.controllers
+        .iter()
+        .map(|(label, ctl)| {
+            let (parameters, information) = match ctl {
+                C::Builtin(k) | C::Oracle(k) => {
+                    let params = if matches!(ctl, C::Oracle(_)) {
+                        "the plant's true parameters (an oracle)".to_string()
+                    } else {
+                        belief.clone()
+                    };
+                    match k.as_ref() {
+                        K::Rider => ("-".into(), "nothing: the rider alone".into()),
+                        K::FixedCap(cap) => {
+                            ("-".into(), format!("nothing: a constant {cap} N m cap"))
+                        }
+                        K::Mpc(s) | K::Lqr(s, _) => (params, reads(s)),
+                    }
+                }
+                C::BestCap(caps) => (
+                    "-".into(),
+                    format!(
+                        "hindsight: the largest of {} caps that holds, per case",
+                        caps.len()
+                    ),
+                ),
+                C::Custom(_) => ("a user's controller".into(), "as it was written".into()),
+            };
+            Knew {
+                controller: label.clone(),
+                parameters,
+                information,
+            }
+        })
+        .collect()
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {
@@ -409,6 +478,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
         controllers,
         pairs,
         reference: c.file.reference.clone(),
+        knew: knew(c),
     }
 }
 
@@ -804,6 +874,21 @@ pub fn report(dir: &Path, run: &RunRecord, file: CampaignFileSummary) -> (Page, 
             ],
         ],
     );
+    if !s.knew.is_empty() {
+        p.heading("What each controller knew");
+        let rows: Vec<Vec<String>> = s
+            .knew
+            .iter()
+            .map(|k| {
+                vec![
+                    k.controller.clone(),
+                    k.parameters.clone(),
+                    k.information.clone(),
+                ]
+            })
+            .collect();
+        p.table(&["controller", "parameters", "what it read"], &rows);
+    }
     p.heading("Per controller");
     p.paragraph("\"vs best cap\": of the cases where some constant cap holds, those where the controller brakes at least the best cap's ratio less 0.02, and its falls there. Brake ratio: applied over demanded brake impulse, 5-6.5 s, over the cases it holds.");
     p.table(&CONTROLLER_HEADER, &controller_rows(s));

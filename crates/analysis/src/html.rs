@@ -37,7 +37,7 @@ table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px sol
 th{background:#eee}td.num{text-align:right;font-variant-numeric:tabular-nums}\
 figure{margin:1.5em 0}figure svg{max-width:100%;height:auto}figcaption{font-size:0.9em;color:#444}\
 pre{background:#f6f6f6;padding:0.6em;overflow-x:auto;font-size:0.85em}details{margin:0.5em 0}\
-.row{display:flex;flex-wrap:wrap;gap:1em}.row figure{flex:1 1 30%;min-width:300px;margin:0.5em 0}\
+.row{display:flex;flex-wrap:wrap;gap:1em}.row figure{flex:0 1 31%;min-width:300px;margin:0.5em 0}\
 .wide{overflow-x:auto}p.missing{color:#a00;border-left:4px solid #a00;padding-left:0.6em}";
 
 /// A page being built: blocks in reading order.
