@@ -28,7 +28,7 @@ pub enum ModelError {
         message: String,
     },
     /// A parameter has a value that breaks a physical rule.
-    #[error("parameter `{field}` = {value}: {rule}")]
+    #[error("parameter `{field}` = {}: {rule}", short(.value))]
     InvalidParam {
         /// Dotted path of the field, e.g. `mass.mr`.
         field: &'static str,
@@ -78,7 +78,7 @@ pub enum ModelError {
         name: String,
     },
     /// An integrator setting is out of range.
-    #[error("integrator setting `{field}` = {value}: {rule}")]
+    #[error("integrator setting `{field}` = {}: {rule}", short(.value))]
     InvalidSetting {
         /// Setting name.
         field: &'static str,
@@ -106,7 +106,7 @@ pub enum ModelError {
         message: String,
     },
     /// A scenario value breaks a rule.
-    #[error("scenario `{field}` = {value}: {rule}")]
+    #[error("scenario `{field}` = {}: {rule}", short(.value))]
     InvalidScenario {
         /// Dotted path of the field, e.g. `brake.times`.
         field: &'static str,
@@ -121,9 +121,10 @@ pub enum ModelError {
         /// Which matrix.
         what: &'static str,
     },
-    /// The adaptive integrator could not meet its tolerance.
+    /// The adaptive integrator could not meet its tolerance with a step of at
+    /// least the smallest one allowed (`Settings::min_step`).
     #[error(
-        "model {model}: step size fell to {step} s at t = {time} s (stiff or diverging; largest error in state `{state}`)"
+        "model {model}: step size fell to {step:e} s at t = {time} s, below the smallest step (Settings.min_step = {min_step:e} s): stiff or diverging; largest error in state `{state}`"
     )]
     StepSizeTooSmall {
         /// Model name.
@@ -132,9 +133,67 @@ pub enum ModelError {
         time: f64,
         /// Step size when it gave up.
         step: f64,
+        /// The smallest step allowed (s).
+        min_step: f64,
         /// State with the largest scaled error.
         state: String,
     },
+    /// An error in a file: the file, then the error.
+    #[error("{path}: {source}")]
+    InFile {
+        /// The file (or the origin given for a string).
+        path: String,
+        /// The error.
+        #[source]
+        source: Box<ModelError>,
+    },
+    /// The run used up its step budget (`Settings::max_steps`) before its end.
+    #[error(
+        "model {model}: stopped at t = {time} s after {steps} steps, the step budget (Settings.max_steps): stiff or diverging; largest error in state `{state}`"
+    )]
+    StepBudget {
+        /// Model name.
+        model: &'static str,
+        /// Time reached.
+        time: f64,
+        /// Steps taken (accepted and rejected).
+        steps: usize,
+        /// State with the largest scaled error in the last step (or the
+        /// fastest-changing one, fixed-step).
+        state: String,
+    },
+}
+
+impl ModelError {
+    /// This error as met in the file `path` (a value that breaks a rule: the
+    /// message then names the file as well as the field).
+    pub fn in_file(self, path: &str) -> Self {
+        match self {
+            e @ (Self::InvalidParam { .. } | Self::InvalidScenario { .. }) => Self::InFile {
+                path: path.to_string(),
+                source: Box::new(e),
+            },
+            other => other,
+        }
+    }
+
+    /// The error itself, out of [`ModelError::InFile`].
+    pub fn into_root(self) -> Self {
+        match self {
+            Self::InFile { source, .. } => source.into_root(),
+            other => other,
+        }
+    }
+}
+
+/// A number for a message: exponent form when very large or very small.
+fn short(v: &f64) -> String {
+    let a = v.abs();
+    if a.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// Result alias of this crate.

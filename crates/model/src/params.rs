@@ -191,7 +191,7 @@ impl Params {
             path: origin.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        p.validate()?;
+        p.validate().map_err(|e| e.in_file(origin))?;
         Ok(p)
     }
 

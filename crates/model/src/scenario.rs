@@ -267,7 +267,7 @@ impl Scenario {
             message: e.to_string().trim_end().to_string(),
         })?;
         s.base_dir = base_dir.map(Path::to_path_buf);
-        s.validate()?;
+        s.validate().map_err(|e| e.in_file(origin))?;
         Ok(s)
     }
 
@@ -321,8 +321,16 @@ impl Scenario {
             ("rider.k_deltad", g.k_deltad),
             ("rider.k_int", g.k_int),
         ] {
-            if !v.is_finite() {
-                return Err(bad(f, v, "must be finite"));
+            // A rider's gain: 1000 N m per rad (or rad/s) is 13 times the
+            // largest shipped one and past what a rider's arms give; larger
+            // ones only make the run stiff (k_deltad = -1e5 took 333 000 steps
+            // per model, 34 s).
+            if !(v.is_finite() && v.abs() <= 1e3) {
+                return Err(bad(
+                    f,
+                    v,
+                    "must be finite and within +-1000 (a rider's gain, in N m per rad, rad/s or rad s)",
+                ));
             }
         }
         let b = &self.brake;

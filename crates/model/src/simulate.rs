@@ -77,8 +77,16 @@ pub struct Settings {
     pub fall_angle: Option<f64>,
     /// Further events.
     pub thresholds: Vec<Threshold>,
-    /// Largest number of steps (accepted and rejected).
+    /// The step budget: the largest number of steps (accepted and rejected) of
+    /// the run; past it the run stops with [`ModelError::StepBudget`]. Default
+    /// 2 000 000 (a few seconds of computing; the reference lowside takes a few
+    /// thousand).
     pub max_steps: usize,
+    /// The smallest adaptive step (s); an error estimate that needs a smaller
+    /// one stops the run with [`ModelError::StepSizeTooSmall`]. Default 1e-9 s
+    /// (the fastest mode of the models, the front tyre's relaxation at low
+    /// speed or the castering mode near -250 /s, needs steps above 1e-5 s).
+    pub min_step: f64,
 }
 
 impl Default for Settings {
@@ -89,7 +97,8 @@ impl Default for Settings {
             output_dt: 0.01,
             fall_angle: Some(89f64.to_radians()),
             thresholds: Vec::new(),
-            max_steps: 10_000_000,
+            max_steps: 2_000_000,
+            min_step: 1e-9,
         }
     }
 }
@@ -110,6 +119,12 @@ impl Settings {
                 self.output_dt,
                 "must be finite and positive (s)",
             );
+        }
+        if self.max_steps == 0 {
+            return bad("max_steps", 0.0, "must be at least 1");
+        }
+        if !(self.min_step.is_finite() && self.min_step > 0.0) {
+            return bad("min_step", self.min_step, "must be finite and positive (s)");
         }
         match self.integrator {
             Integrator::Dopri5 { rtol, atol, h_max } => {
@@ -532,10 +547,18 @@ where
     while t < t_end {
         steps += 1;
         if steps > settings.max_steps {
-            return Err(ModelError::InvalidSetting {
-                field: "max_steps",
-                value: settings.max_steps as f64,
-                rule: "run needed more steps than allowed",
+            // The state that moves fastest relative to its size.
+            let fastest = (0..n)
+                .max_by(|&a, &b| {
+                    let r = |i: usize| (f0[i] / y[i].abs().max(1.0)).abs();
+                    r(a).total_cmp(&r(b))
+                })
+                .unwrap_or(0);
+            return Err(ModelError::StepBudget {
+                model: name,
+                time: t,
+                steps: settings.max_steps,
+                state: names[fastest].clone(),
             });
         }
         let last = t + h >= t_end;
@@ -629,7 +652,7 @@ where
                     0.25
                 };
                 h *= fac;
-                if h < 1e-14 * t.abs().max(1.0) {
+                if h < settings.min_step.max(1e-14 * t.abs().max(1.0)) {
                     if let Some(e) = nonfinite(&names, &ynew, t) {
                         return Err(e);
                     }
@@ -637,6 +660,7 @@ where
                         model: name,
                         time: t,
                         step: h,
+                        min_step: settings.min_step,
                         state: names[worst.0].clone(),
                     });
                 }

@@ -25,7 +25,7 @@ fn with_line(key: &str, value: &str) -> String {
 }
 
 fn invalid(key: &str, value: &str) -> (&'static str, f64, &'static str) {
-    match Params::from_toml_str(&with_line(key, value), "test") {
+    match Params::from_toml_str(&with_line(key, value), "test").map_err(ModelError::into_root) {
         Err(ModelError::InvalidParam { field, value, rule }) => (field, value, rule),
         other => panic!("{key} = {value}: expected InvalidParam, got {other:?}"),
     }
@@ -281,7 +281,7 @@ mod scenario_files {
     }
 
     fn invalid_field(text: &str) -> &'static str {
-        match parse(text) {
+        match parse(text).map_err(ModelError::into_root) {
             Err(ModelError::InvalidScenario { field, .. }) => field,
             other => panic!("expected InvalidScenario, got {other:?}"),
         }

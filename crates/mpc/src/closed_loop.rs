@@ -23,7 +23,7 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::sensors::SensorSuite;
 use motodyn_model::simulate::{InputLaw, Integrator, Outcome, Settings, simulate};
 use motodyn_model::state::*;
-use motodyn_model::{Bike, ModelKind, Params, S, S2, S3};
+use motodyn_model::{Bike, ModelError, ModelKind, Params, S, S2, S3};
 use nalgebra::SVector;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -501,6 +501,7 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
     let mut readings = Vec::new();
     let mut last_estimate = None;
     let mut estimator_times = Vec::new();
+    let mut steps_used = 0usize;
     'steps: for _ in 0..n_steps {
         let demand = brake.demand(t);
         readings.clear();
@@ -579,12 +580,38 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
                 let tc = t + off;
                 law.t0 = tc;
                 law.z0 = z;
+                // One step budget for the whole run, not one per segment.
                 let seg = Settings {
                     t_end: end - off,
                     output_dt: end - off,
+                    max_steps: settings.max_steps.saturating_sub(steps_used).max(1),
                     ..settings.clone()
                 };
-                let tr = simulate(plant, &x, pose, &law, &seg)?;
+                let tr = simulate(plant, &x, pose, &law, &seg).map_err(|e| match e {
+                    ModelError::StepBudget {
+                        model, time, state, ..
+                    } => ModelError::StepBudget {
+                        model,
+                        time: time + tc,
+                        steps: settings.max_steps,
+                        state,
+                    },
+                    ModelError::StepSizeTooSmall {
+                        model,
+                        time,
+                        step,
+                        min_step,
+                        state,
+                    } => ModelError::StepSizeTooSmall {
+                        model,
+                        time: time + tc,
+                        step,
+                        min_step,
+                        state,
+                    },
+                    other => other,
+                })?;
+                steps_used += tr.stats.accepted + tr.stats.rejected;
                 let (Some(xe), Some(pe), Some(ze)) =
                     (tr.x.last(), tr.pose.last(), tr.internal.last())
                 else {

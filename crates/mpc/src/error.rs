@@ -19,7 +19,7 @@ pub enum MpcError {
     #[error("QP solver: {0}")]
     Solver(String),
     /// A controller setting out of range.
-    #[error("controller setting `{field}` = {value}: {rule}")]
+    #[error("controller setting `{field}` = {}: {rule}", short(.value))]
     InvalidSetting {
         /// Dotted field name.
         field: &'static str,
@@ -27,6 +27,15 @@ pub enum MpcError {
         value: f64,
         /// Rule.
         rule: &'static str,
+    },
+    /// An error in a controller file: the file, then the error.
+    #[error("controller file {path}: {source}")]
+    InFile {
+        /// The file (or the origin given for a string).
+        path: String,
+        /// The error.
+        #[source]
+        source: Box<MpcError>,
     },
     /// A controller file could not be read.
     #[error("cannot read controller file {path}: {source}")]
@@ -102,3 +111,13 @@ pub enum MpcError {
 
 /// Result alias.
 pub type Result<T, E = MpcError> = std::result::Result<T, E>;
+
+/// A number for a message: exponent form when very large or very small.
+fn short(v: &f64) -> String {
+    let a = v.abs();
+    if a.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}

@@ -320,7 +320,10 @@ impl MpcSettings {
             path: origin.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        s.validate()?;
+        s.validate().map_err(|e| MpcError::InFile {
+            path: origin.to_string(),
+            source: Box::new(e),
+        })?;
         Ok(s)
     }
 

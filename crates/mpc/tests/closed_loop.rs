@@ -385,7 +385,7 @@ fn bad_controller_files_name_the_field() {
         ),
     ] {
         assert!(text.contains(from), "{from}");
-        match MpcSettings::from_toml_str(&text.replacen(from, to, 1), "c.toml") {
+        match MpcSettings::from_toml_str(&text.replacen(from, to, 1), "c.toml").map_err(root) {
             Err(MpcError::InvalidSetting { field: f, .. }) => assert_eq!(f, field),
             other => panic!("{to}: {other:?}"),
         }
@@ -397,7 +397,9 @@ fn bad_controller_files_name_the_field() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("kalman") && e.contains("c.toml"), "{e}");
-    match MpcSettings::from_toml_str(&format!("{ekf}friction_walk = -0.1\n"), "c.toml") {
+    match MpcSettings::from_toml_str(&format!("{ekf}friction_walk = -0.1\n"), "c.toml")
+        .map_err(root)
+    {
         Err(MpcError::InvalidSetting { field, .. }) => assert_eq!(field, "estimator.friction_walk"),
         other => panic!("{other:?}"),
     }
@@ -446,5 +448,14 @@ fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
         // The same stopping rule: the condensed form's gap tolerance carries the
         // constant its objective leaves out (without it, 8 iterations against 6).
         assert!(ib <= ia + 1, "{plant:?}: {ib} iterations against {ia}");
+    }
+}
+
+/// The error out of the file it was met in (and the message names the file).
+fn root(e: MpcError) -> MpcError {
+    assert!(e.to_string().starts_with("controller file c.toml: "), "{e}");
+    match e {
+        MpcError::InFile { source, .. } => *source,
+        other => other,
     }
 }
