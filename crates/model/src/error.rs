@@ -59,6 +59,18 @@ pub enum ModelError {
         /// Simulation time (0 for a single right-hand-side evaluation).
         time: f64,
     },
+    /// An entry of a Jacobian is NaN or infinite (at a finite point).
+    #[error("model {model}: d(d{of}/dt)/d({wrt}) is {value}")]
+    NonFiniteJacobian {
+        /// Model name.
+        model: &'static str,
+        /// The state whose rate it is.
+        of: &'static str,
+        /// What it is the derivative with respect to.
+        wrt: String,
+        /// Its value.
+        value: f64,
+    },
     /// An input entry is NaN or infinite.
     #[error("model {model}: input `{input}` is {value} at t = {time} s")]
     NonFiniteInput {

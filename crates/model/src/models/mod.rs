@@ -104,6 +104,43 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
         }
         Ok(dx.iter().copied().collect())
     }
+
+    /// `f`, `A` and `B` at `(x, u)`, checked: the state and input finite, and
+    /// every entry of the result.
+    ///
+    /// # Errors
+    /// [`ModelError::NonFiniteState`], [`ModelError::NonFiniteInput`] for the
+    /// point, [`ModelError::NonFiniteJacobian`] naming the entry.
+    fn jacobians_checked(
+        &self,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) -> Result<Jacobians<NX, NU>> {
+        self.rhs_checked(x.as_slice(), u.as_slice())?;
+        let j = self.jacobians(x, u);
+        let bad = |of: usize, wrt: String, value: f64| ModelError::NonFiniteJacobian {
+            model: self.name(),
+            of: self.state_names()[of],
+            wrt,
+            value,
+        };
+        for r in 0..NX {
+            if !j.f[r].is_finite() {
+                return Err(bad(r, "nothing (f itself)".into(), j.f[r]));
+            }
+            for c in 0..NX {
+                if !j.a[(r, c)].is_finite() {
+                    return Err(bad(r, format!("state {}", self.state_names()[c]), j.a[(r, c)]));
+                }
+            }
+            for c in 0..NU {
+                if !j.b[(r, c)].is_finite() {
+                    return Err(bad(r, format!("input {}", self.input_names()[c]), j.b[(r, c)]));
+                }
+            }
+        }
+        Ok(j)
+    }
 }
 
 /// The 13-state motorcycles S, S3, S2: a [`Model`] with the full model S underneath
