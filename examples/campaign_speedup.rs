@@ -47,6 +47,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 threads: Some(threads),
                 resume: false,
                 progress: false,
+                stop: None,
             },
         )?;
         let s = t.elapsed().as_secs_f64();

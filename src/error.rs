@@ -51,6 +51,19 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A campaign stopped by a signal (Ctrl-C) before its end; the rows so far
+    /// are in `results.jsonl`.
+    #[error(
+        "interrupted: {done} of {total} runs are in {path}; run the same command with --resume to finish"
+    )]
+    Interrupted {
+        /// Runs in the log.
+        done: usize,
+        /// Runs of the campaign.
+        total: usize,
+        /// The log.
+        path: String,
+    },
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {

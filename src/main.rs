@@ -200,7 +200,19 @@ enum IntegratorArg {
 
 fn main() {
     if let Err(e) = run(Cli::parse()) {
-        eprintln!("error: {e:#}");
+        // The error and its causes, each once (an error that prints its
+        // source would otherwise show it twice).
+        let mut msg = String::new();
+        for cause in e.chain() {
+            let c = cause.to_string();
+            if !msg.contains(&c) {
+                if !msg.is_empty() {
+                    msg.push_str(": ");
+                }
+                msg.push_str(&c);
+            }
+        }
+        eprintln!("error: {msg}");
         std::process::exit(1);
     }
 }
@@ -470,15 +482,36 @@ fn run(cli: Cli) -> Result<()> {
                 c.controllers.len()
             );
             let t = std::time::Instant::now();
-            let rows = motodyn::campaign::runner::run(
+            // Ctrl-C: no new run starts, those under way finish and are logged,
+            // then exit 130 with how to resume; a second Ctrl-C exits at once.
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let flag = stop.clone();
+            let _ = ctrlc::set_handler(move || {
+                if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                    std::process::exit(130);
+                }
+                eprintln!("\nstopping: the runs under way finish and are written...");
+            });
+            let rows = match motodyn::campaign::runner::run(
                 &c,
                 &out,
                 motodyn::campaign::runner::Options {
                     threads,
                     resume,
                     progress: true,
+                    stop: Some(stop),
                 },
-            )?;
+            ) {
+                Err(e @ motodyn::Error::Interrupted { .. }) => {
+                    eprintln!(
+                        "{e}:\n  motodyn campaign {} --out {} --resume",
+                        file.display(),
+                        out.display()
+                    );
+                    std::process::exit(130);
+                }
+                other => other?,
+            };
             let compute = t.elapsed().as_secs_f64();
             let summary = motodyn::campaign::report::write_all(&c, &rows, &out)?;
             print!("{}", motodyn::campaign::report::summary_table(&summary));

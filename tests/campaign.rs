@@ -89,6 +89,7 @@ fn on_threads(c: &Campaign, tag: &str, threads: usize) -> (Vec<Row>, PathBuf) {
         threads: Some(threads),
         resume: false,
         progress: false,
+        stop: None,
     };
     (run(c, &dir, opts).unwrap(), dir)
 }
@@ -101,6 +102,7 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
         threads: Some(2),
         resume: true,
         progress: false,
+        stop: None,
     };
     assert_eq!(r1.len(), 16);
     let p1: Vec<String> = r1.iter().map(physics).collect();
@@ -120,7 +122,7 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
     // Resume: every run is in results.jsonl, so none runs again.
     let log = std::fs::read_to_string(d1.join("results.jsonl")).unwrap();
     assert_eq!(log.lines().count(), 16);
-    let again = run(&c, &d1, resume).unwrap();
+    let again = run(&c, &d1, resume.clone()).unwrap();
     assert_eq!(
         std::fs::read_to_string(d1.join("results.jsonl")).unwrap(),
         log
@@ -134,7 +136,7 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
         .collect::<String>()
         + &log[..40];
     std::fs::write(d1.join("results.jsonl"), cut).unwrap();
-    let done = run(&c, &d1, resume).unwrap();
+    let done = run(&c, &d1, resume.clone()).unwrap();
     assert_eq!(done.iter().map(physics).collect::<Vec<_>>(), p1);
     assert_eq!(
         std::fs::read_to_string(d1.join("results.jsonl"))
@@ -200,7 +202,7 @@ fn the_output_directory_is_checked_before_any_run() {
     std::fs::create_dir_all(&d).unwrap();
     std::fs::write(d.join("notes.txt"), "mine").unwrap();
     let opts = Options::default();
-    match run(&c, &d, opts) {
+    match run(&c, &d, opts.clone()) {
         Err(Error::OutDir { message, .. }) => {
             assert!(message.contains("something other"), "{message}")
         }
@@ -211,7 +213,7 @@ fn the_output_directory_is_checked_before_any_run() {
         &d,
         Options {
             resume: true,
-            ..opts
+            ..opts.clone()
         },
     ) {
         Err(Error::OutDir { message, .. }) => {

@@ -285,7 +285,7 @@ fn run_unit(c: &Campaign, case: usize, p: usize, k: usize) -> Result<Row> {
 }
 
 /// Options of [`run`].
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Options {
     /// Threads (default: all cores).
     pub threads: Option<usize>,
@@ -293,6 +293,10 @@ pub struct Options {
     pub resume: bool,
     /// Show a progress bar.
     pub progress: bool,
+    /// Set to stop: no run starts after it is set; the runs under way finish
+    /// and are logged, then [`run`] returns [`Error::Interrupted`] (the
+    /// command line sets it on Ctrl-C).
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// What is recorded of a campaign in its output directory.
@@ -438,21 +442,28 @@ pub fn run(c: &Campaign, out: &Path, opts: Options) -> Result<Vec<Row>> {
             path: out.display().to_string(),
             message: format!("cannot start the thread pool: {e}"),
         })?;
-    let fresh: Vec<Result<Row>> = pool.install(|| {
+    let stopped = || opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst));
+    let fresh: Vec<Option<Result<Row>>> = pool.install(|| {
         units
             .par_iter()
             .map(|&(case, p, k)| {
-                let row = run_unit(c, case, p, k)?;
-                let line = serde_json::to_string(&row).map_err(|e| Error::OutDir {
-                    path: jsonl.display().to_string(),
-                    message: e.to_string(),
-                })? + "\n";
-                {
-                    let mut f = log.lock().unwrap_or_else(|e| e.into_inner());
-                    f.write_all(line.as_bytes())
-                        .and_then(|()| f.flush())
-                        .map_err(io(&jsonl))?;
+                if stopped() {
+                    return None;
                 }
+                Some(run_unit(c, case, p, k))
+            })
+            .map(|row| {
+                let row = match row? {
+                    Ok(r) => r,
+                    Err(e) => return Some(Err(e)),
+                };
+                Some(log_row(&log, &jsonl, row))
+            })
+            .map(|row| {
+                let row = match row? {
+                    Ok(r) => r,
+                    Err(e) => return Some(Err(e)),
+                };
                 if row.fell() {
                     falls.fetch_add(1, Ordering::Relaxed);
                 }
@@ -465,17 +476,48 @@ pub fn run(c: &Campaign, out: &Path, opts: Options) -> Result<Vec<Row>> {
                     failures.load(Ordering::Relaxed)
                 ));
                 bar.inc(1);
-                Ok(row)
+                Some(Ok(row))
             })
             .collect()
     });
     bar.finish_and_clear();
+    let total = done.len() + units.len();
     let mut rows = done;
+    let mut skipped = 0;
     for r in fresh {
-        rows.push(r?);
+        match r {
+            Some(r) => rows.push(r?),
+            None => skipped += 1,
+        }
+    }
+    if skipped > 0 {
+        return Err(Error::Interrupted {
+            done: rows.len(),
+            total,
+            path: jsonl.display().to_string(),
+        });
     }
     sort_rows(c, &mut rows);
     Ok(rows)
+}
+
+/// Append a row to the log, as one line, flushed.
+fn log_row(log: &Mutex<std::fs::File>, jsonl: &Path, row: Row) -> Result<Row> {
+    let line = serde_json::to_string(&row).map_err(|e| Error::OutDir {
+        path: jsonl.display().to_string(),
+        message: e.to_string(),
+    })? + "\n";
+    let mut f = log.lock().unwrap_or_else(|e| e.into_inner());
+    f.write_all(line.as_bytes())
+        .and_then(|()| f.flush())
+        .map_err(|source| Error::Io {
+            path: format!(
+                "{} (the rows before this one are kept; --resume runs the rest)",
+                jsonl.display()
+            ),
+            source,
+        })?;
+    Ok(row)
 }
 
 /// Put rows in the campaign's order: by case, then plant, then controller as the

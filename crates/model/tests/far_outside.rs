@@ -77,7 +77,11 @@ struct Tally {
 }
 
 fn kind(e: &ModelError) -> String {
-    format!("{e:?}").split([' ', '{', '(']).next().unwrap_or("").to_string()
+    format!("{e:?}")
+        .split([' ', '{', '('])
+        .next()
+        .unwrap_or("")
+        .to_string()
 }
 
 fn far_outside<M, const NX: usize, const NU: usize>(model: &M) -> Tally
@@ -107,7 +111,8 @@ where
             let xs = SVector::<f64, NX>::from_column_slice(&x);
             let us = SVector::<f64, NU>::from_column_slice(&u);
             let rhs = catch_unwind(AssertUnwindSafe(|| model.rhs_checked(&x, &u)));
-            let rhs = rhs.map_err(|_| TestCaseError::fail(format!("rhs panicked at {x:?} {u:?}")))?;
+            let rhs =
+                rhs.map_err(|_| TestCaseError::fail(format!("rhs panicked at {x:?} {u:?}")))?;
             match &rhs {
                 Ok(dx) => {
                     prop_assert!(dx.iter().all(|v| v.is_finite()));
@@ -127,7 +132,9 @@ where
                 }
                 Err(e) => {
                     prop_assert!(typed(e), "Jacobians: {e}");
-                    *t.errors.entry(format!("jacobians {}", kind(e))).or_default() += 1;
+                    *t.errors
+                        .entry(format!("jacobians {}", kind(e)))
+                        .or_default() += 1;
                 }
             }
             // Every 250th point (40 of 10 000), simulated.
@@ -147,10 +154,13 @@ where
                         // The error names the time, and the state where it can.
                         let msg = e.to_string();
                         prop_assert!(
-                            msg.contains(model.name()) && (msg.contains("t = ") || msg.contains("input")),
+                            msg.contains(model.name())
+                                && (msg.contains("t = ") || msg.contains("input")),
                             "{msg}"
                         );
-                        *t.errors.entry(format!("simulate {}", kind(&e))).or_default() += 1;
+                        *t.errors
+                            .entry(format!("simulate {}", kind(&e)))
+                            .or_default() += 1;
                     }
                 }
             }

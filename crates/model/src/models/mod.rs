@@ -130,12 +130,20 @@ pub trait Model<const NX: usize, const NU: usize>: Sync {
             }
             for c in 0..NX {
                 if !j.a[(r, c)].is_finite() {
-                    return Err(bad(r, format!("state {}", self.state_names()[c]), j.a[(r, c)]));
+                    return Err(bad(
+                        r,
+                        format!("state {}", self.state_names()[c]),
+                        j.a[(r, c)],
+                    ));
                 }
             }
             for c in 0..NU {
                 if !j.b[(r, c)].is_finite() {
-                    return Err(bad(r, format!("input {}", self.input_names()[c]), j.b[(r, c)]));
+                    return Err(bad(
+                        r,
+                        format!("input {}", self.input_names()[c]),
+                        j.b[(r, c)],
+                    ));
                 }
             }
         }
