@@ -22,7 +22,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 /// sometimes absurd (x 1e3), rarely NaN or infinite.
 fn value(name: &'static str) -> impl Strategy<Value = f64> {
     let (lo, hi) = match name {
-        "phi" => (-1.5708, 1.5708),
+        "phi" => (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2),
         "delta" => (-1.5, 1.5),
         "x1" => (0.0, 200.0),
         "y1" => (-60.0, 60.0),
