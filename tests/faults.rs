@@ -188,7 +188,7 @@ fn ctrl_c_stops_a_campaign_cleanly_and_says_how_to_resume() {
     let text = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
     assert!(text.ends_with('\n'));
     let (n, once) = log_runs(&out);
-    assert!(once && n >= 3 && n < RUNS, "{n}");
+    assert!(once && (3..RUNS).contains(&n), "{n}");
     assert_eq!(n, text.lines().count());
     assert!(!out.join("results.csv").exists());
     let st = command(&file, &out, true).status().unwrap();
