@@ -715,3 +715,56 @@ fn one_case_drilled_down_is_its_rows_with_the_studys_files() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A controller that fails in turns steeper than 35 deg (from its first
+/// step): its error, not the campaign's.
+struct FailsPast35Deg;
+
+impl Controller for FailsPast35Deg {
+    fn name(&self) -> &str {
+        "fails"
+    }
+    fn reset(&mut self, _ctx: &LoopContext<'_>) -> Result<(), ControllerError> {
+        Ok(())
+    }
+    fn step(&mut self, obs: &Observation) -> Result<Command, ControllerError> {
+        if obs.t < 0.05 && obs.estimate.x[motodyn_model::state::PHI].abs() > 35f64.to_radians() {
+            return Err("no solution past 35 deg of roll".into());
+        }
+        Ok(Command::brake(obs.brake_demand))
+    }
+}
+
+#[test]
+fn a_controller_that_fails_on_some_cases_gives_their_rows_its_error_and_the_campaign_goes_on() {
+    let mut c = small();
+    c.controllers.push((
+        "fails".into(),
+        CampaignController::Custom(Arc::new(|| Box::new(FailsPast35Deg))),
+    ));
+    let dir = tmp("fails");
+    let rows = run(&c, &dir, Options::default()).unwrap();
+    assert_eq!(rows.len(), 4 * 5);
+    for r in rows.iter().filter(|r| r.controller == "fails") {
+        let steep = r.values["turn.roll"] < -35f64.to_radians();
+        match r.outcome {
+            Outcome::ControllerError => {
+                assert!(steep, "{r:?}");
+                let e = r.error.as_deref().unwrap();
+                assert!(
+                    e.contains("no solution past 35 deg") && e.contains("fails"),
+                    "{e}"
+                );
+            }
+            Outcome::Ok => assert!(!steep, "{r:?}"),
+            Outcome::NoTurn => {}
+            other => panic!("{other:?}: {r:?}"),
+        }
+    }
+    let errors = rows
+        .iter()
+        .filter(|r| r.outcome == Outcome::ControllerError)
+        .count();
+    assert!(errors >= 1, "{errors}");
+    std::fs::remove_dir_all(&dir).ok();
+}
