@@ -492,7 +492,18 @@ impl Campaign {
                 .map(|a| a.path.as_str())
                 .zip(case.iter().copied())
                 .collect();
-            apply(&scenario, &params, &assign).map_err(|m| bad(origin, format!("case {k}"), m))?;
+            apply(&scenario, &params, &assign).map_err(|m| {
+                // The axes' values that made the case, so the message names the
+                // file's fields as well as the derived one.
+                let values: Vec<String> = file
+                    .axes
+                    .iter()
+                    .enumerate()
+                    .zip(case)
+                    .map(|((i, a), v)| format!("axes[{i}] {} = {v}", a.path))
+                    .collect();
+                bad(origin, format!("case {k} ({})", values.join(", ")), m)
+            })?;
         }
         Ok(Self {
             file,

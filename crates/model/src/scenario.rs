@@ -217,6 +217,21 @@ pub struct Run {
     /// [`NEAR_FALL_END_BAND`] of it at the end. Optional, default 20 deg.
     #[serde(default = "d_max_roll_deviation")]
     pub max_roll_deviation: f64,
+    /// The run's step budget (accepted and rejected steps), optional, default
+    /// 500 000: past it the run stops with an error naming the time and state.
+    #[serde(default = "d_max_steps")]
+    pub max_steps: usize,
+    /// The smallest adaptive step (s), optional, default 1e-9.
+    #[serde(default = "d_min_step")]
+    pub min_step: f64,
+}
+
+fn d_max_steps() -> usize {
+    Settings::default().max_steps
+}
+
+fn d_min_step() -> f64 {
+    Settings::default().min_step
 }
 
 /// A run that does not fall must end within this of the turn's roll (rad, 5
@@ -506,6 +521,8 @@ impl Scenario {
             t_end: self.run.t_end,
             output_dt: self.run.output_dt,
             fall_angle: Some(self.run.fall_angle),
+            max_steps: self.run.max_steps,
+            min_step: self.run.min_step,
             ..Settings::default()
         }
     }

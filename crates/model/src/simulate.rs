@@ -79,8 +79,8 @@ pub struct Settings {
     pub thresholds: Vec<Threshold>,
     /// The step budget: the largest number of steps (accepted and rejected) of
     /// the run; past it the run stops with [`ModelError::StepBudget`]. Default
-    /// 2 000 000 (a few seconds of computing; the reference lowside takes a few
-    /// thousand).
+    /// 500 000 (seconds of computing; the reference lowside takes about 2 000,
+    /// a rider with steering damping 1000 N m s/rad about 5 500).
     pub max_steps: usize,
     /// The smallest adaptive step (s); an error estimate that needs a smaller
     /// one stops the run with [`ModelError::StepSizeTooSmall`]. Default 1e-9 s
@@ -97,7 +97,7 @@ impl Default for Settings {
             output_dt: 0.01,
             fall_angle: Some(89f64.to_radians()),
             thresholds: Vec::new(),
-            max_steps: 2_000_000,
+            max_steps: 500_000,
             min_step: 1e-9,
         }
     }

@@ -15,7 +15,7 @@ use motodyn_model::simulate::{ConstantInput, Settings, simulate};
 use motodyn_model::{ModelError, Params, S, S1, S2, S3};
 use nalgebra::SVector;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// A value for a state of this name: mostly within a wide physical range,
@@ -45,6 +45,17 @@ fn input() -> impl Strategy<Value = f64> {
         3 => -1e6..1e6f64,
         1 => Just(f64::NAN),
     ]
+}
+
+/// The same cases every run (`FAR_OUTSIDE_SEED`, a number, picks other ones).
+fn rng() -> TestRng {
+    let seed: u64 = std::env::var("FAR_OUTSIDE_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2026);
+    let mut bytes = [0u8; 32];
+    bytes[..8].copy_from_slice(&seed.to_le_bytes());
+    TestRng::from_seed(RngAlgorithm::ChaCha, &bytes)
 }
 
 fn cases() -> u32 {
@@ -91,11 +102,12 @@ where
     let names = model.state_names();
     let states: Vec<_> = names.iter().map(|n| value(n).boxed()).collect();
     let strategy = (states, proptest::collection::vec(input(), NU));
-    let mut runner = TestRunner::new(Config {
+    let config = Config {
         cases: cases(),
         failure_persistence: None,
         ..Config::default()
-    });
+    };
+    let mut runner = TestRunner::new_with_rng(config, rng());
     let mut tally = Tally::default();
     let settings = Settings {
         t_end: 1.0,

@@ -397,11 +397,15 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
     let nominal = raised.as_ref().unwrap_or(nominal);
     let name = controller.name().to_string();
     let period = controller.period().unwrap_or(DEFAULT_PERIOD);
-    if !(period.is_finite() && period > 0.0 && period <= scenario.run.t_end) {
+    // At least 0.1 ms: a faster controller is not what a motorcycle runs, and
+    // t_end / period steps must fit in memory.
+    if !(period.is_finite() && period >= 1e-4 && period <= scenario.run.t_end) {
         return Err(MpcError::ControllerReset {
             controller: name,
-            source: format!("control period must be positive and within run.t_end, got {period}")
-                .into(),
+            source: format!(
+                "control period must be at least 1e-4 s (10 kHz) and within run.t_end, got {period:e} s"
+            )
+            .into(),
         });
     }
     let ctx = LoopContext {
@@ -456,6 +460,8 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
         t_end: period,
         output_dt: period,
         fall_angle: Some(scenario.run.fall_angle),
+        max_steps: scenario.run.max_steps,
+        min_step: scenario.run.min_step,
         ..Settings::default()
     };
     let mut x = trim.x;

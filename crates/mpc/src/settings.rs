@@ -351,7 +351,11 @@ impl MpcSettings {
     /// [`MpcError::InvalidSetting`] naming the field.
     pub fn validate(&self) -> Result<()> {
         let m = &self.mpc;
-        positive("mpc.rate_hz", m.rate_hz)?;
+        // An ECU's rate: 1 Hz to 1 kHz (the shipped one is 100 Hz; 1 MHz took
+        // 14 s for 0.05 s of run, 1e308 Hz could not be allocated).
+        if !(m.rate_hz.is_finite() && (1.0..=1000.0).contains(&m.rate_hz)) {
+            return Err(bad("mpc.rate_hz", m.rate_hz, "must be 1 to 1000 Hz"));
+        }
         positive("mpc.prediction_step", m.prediction_step)?;
         if m.horizon == 0 || m.horizon > 200 {
             return Err(bad(
