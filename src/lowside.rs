@@ -7,7 +7,7 @@
 //! `summary.json` and the plots of the paper's Figs. 10-16.
 
 use crate::error::{Error, Result};
-use crate::report::{Input, Kind, RunRecord};
+use crate::report::{Kind, RunRecord};
 use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Figure, Panel, Series};
 use motodyn_analysis::table::Table;
@@ -371,19 +371,7 @@ pub fn write_outputs(result: &LowsideResult, dir: &Path) -> Result<Vec<PathBuf>>
     for (stem, fig) in figures(result) {
         written.extend(fig.write(&dir.join(stem))?);
     }
-    let s = &result.scenario;
-    let mut inputs = vec![Input::new(
-        "the scenario as run",
-        None,
-        toml::to_string(s).unwrap_or_default(),
-    )];
-    if let Ok(params) = s.load_params() {
-        inputs.push(Input::new(
-            &format!("the parameters `{}`", s.params),
-            None,
-            params.to_toml_string(),
-        ));
-    }
+    let inputs = crate::report::scenario_inputs(&result.scenario);
     let mut run = RunRecord::new(Kind::Lowside, inputs);
     run.add_figures(dir, &written[before..], |stem| caption(stem).to_string());
     let mut summary = result.summary();

@@ -680,18 +680,7 @@ pub fn write_outputs(
             }
         }
     }
-    let mut inputs = vec![Input::new(
-        "the scenario as run",
-        None,
-        toml::to_string(scenario).unwrap_or_default(),
-    )];
-    if let Ok(params) = scenario.load_params() {
-        inputs.push(Input::new(
-            &format!("the plant's parameters `{}`", scenario.params),
-            None,
-            params.to_toml_string(),
-        ));
-    }
+    let mut inputs = crate::report::scenario_inputs(scenario);
     if let Some(s) = settings {
         inputs.push(Input::new(
             "the controller settings",

@@ -62,6 +62,24 @@ impl Input {
     }
 }
 
+/// A scenario's inputs as run: the scenario, and the parameter set it names
+/// (when it loads).
+pub fn scenario_inputs(scenario: &motodyn_model::scenario::Scenario) -> Vec<Input> {
+    let mut inputs = vec![Input::new(
+        "the scenario as run",
+        None,
+        scenario.to_toml_string(),
+    )];
+    if let Ok(params) = scenario.load_params() {
+        inputs.push(Input::new(
+            &format!("the plant's parameters, {}", scenario.params),
+            None,
+            params.to_toml_string(),
+        ));
+    }
+    inputs
+}
+
 /// A figure of the report: an SVG file of the results directory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FigureRef {

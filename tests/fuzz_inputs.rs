@@ -264,6 +264,11 @@ fn apply(text: &str, m: &Mutation) -> String {
     }
 }
 
+/// A loader under test: the file's text and origin to a run of the accepted
+/// file, or the rejection's message.
+type Loader<'a> =
+    dyn Fn(&str, &str) -> Result<Box<dyn FnOnce() -> Result<(), String>>, String> + 'a;
+
 #[derive(Debug, Default)]
 struct Tally {
     files: usize,
@@ -275,13 +280,7 @@ struct Tally {
 
 /// Fuzz one loader on one shipped file. `load` returns Ok(()) or the error's
 /// message; `exercise` runs an accepted file (Ok or a typed error's message).
-fn fuzz(
-    name: &str,
-    file: &str,
-    n: u32,
-    every: usize,
-    load: &dyn Fn(&str, &str) -> Result<Box<dyn FnOnce() -> Result<(), String>>, String>,
-) -> Tally {
+fn fuzz(name: &str, file: &str, n: u32, every: usize, load: &Loader) -> Tally {
     let text = std::fs::read_to_string(root().join(file)).unwrap();
     let origin = format!("fuzzed-{}", file.replace('/', "-"));
     let mut all_keys = Vec::new();
