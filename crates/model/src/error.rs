@@ -198,8 +198,9 @@ impl ModelError {
     }
 }
 
-/// A number for a message: exponent form when very large or very small.
-fn short(v: &f64) -> String {
+/// A number for a message: exponent form when very large or very small (the
+/// other crates' errors use it too).
+pub fn short(v: &f64) -> String {
     let a = v.abs();
     if a.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
         format!("{v:e}")

@@ -19,7 +19,7 @@ pub enum MpcError {
     #[error("QP solver: {0}")]
     Solver(String),
     /// A controller setting out of range.
-    #[error("controller setting `{field}` = {}: {rule}", short(.value))]
+    #[error("controller setting `{field}` = {}: {rule}", motodyn_model::error::short(.value))]
     InvalidSetting {
         /// Dotted field name.
         field: &'static str,
@@ -111,13 +111,3 @@ pub enum MpcError {
 
 /// Result alias.
 pub type Result<T, E = MpcError> = std::result::Result<T, E>;
-
-/// A number for a message: exponent form when very large or very small.
-fn short(v: &f64) -> String {
-    let a = v.abs();
-    if a.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
