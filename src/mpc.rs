@@ -265,13 +265,17 @@ pub struct CapSearch {
     pub best: Option<(f64, ClosedLoopRun)>,
     /// The smallest cap that falls or nearly falls (N m), with its run.
     pub smallest_falling: Option<(f64, ClosedLoopRun)>,
+    /// The caps whose run failed (N m), with the error: none of them holds.
+    pub failed: Vec<(f64, String)>,
 }
 
 /// Every cap of `caps` (N m) on `plant` with these parameters, as `motodyn mpc`
-/// and the campaigns' `best_cap` search them.
+/// and the campaigns' `best_cap` search them. A cap whose run fails (a
+/// simulation that diverges in a fall, most often) does not hold; it is listed
+/// in `failed` and the search goes on.
 ///
 /// # Errors
-/// A run fails.
+/// No steady turn, or every cap's run fails (the first cap's error).
 pub fn search_caps(
     scenario: &Scenario,
     params: &motodyn_model::Params,
@@ -281,14 +285,25 @@ pub fn search_caps(
     let mut out = CapSearch {
         best: None,
         smallest_falling: None,
+        failed: Vec::new(),
     };
+    let mut first_error = None;
     for &c in caps {
-        let r = run_with(
+        let r = match run_with(
             scenario,
             params,
             plant,
             &mut ControllerKind::FixedCap(c).build(),
-        )?;
+        ) {
+            Ok(r) => r,
+            // No turn is the case's, not the cap's: every cap would say so.
+            Err(e @ motodyn_mpc::MpcError::Linearize(_)) => return Err(e),
+            Err(e) => {
+                out.failed.push((c, e.to_string()));
+                first_error.get_or_insert(e);
+                continue;
+            }
+        };
         // "Holds" is neither a fall nor a near fall.
         let slot = if r.held() {
             out.best
@@ -303,7 +318,10 @@ pub fn search_caps(
             *slot = Some((c, r));
         }
     }
-    Ok(out)
+    match first_error {
+        Some(e) if out.best.is_none() && out.smallest_falling.is_none() => Err(e),
+        _ => Ok(out),
+    }
 }
 
 /// The largest constant cap (from `caps`, N m) with which `plant` neither falls

@@ -132,11 +132,15 @@ fn jac_of<M: Model<N, U>, const N: usize, const U: usize>(
     x: &[f64],
     u: &[f64],
 ) -> Result<Jac, String> {
+    // The sizes first (from_column_slice would panic on a short slice), then
+    // the Jacobians, each entry finite or an error naming it.
     m.rhs_checked(x, u).map_err(|e| e.to_string())?;
-    let j = m.jacobians(
-        &SVector::from_column_slice(x),
-        &SVector::from_column_slice(u),
-    );
+    let j = m
+        .jacobians_checked(
+            &SVector::from_column_slice(x),
+            &SVector::from_column_slice(u),
+        )
+        .map_err(|e| e.to_string())?;
     let rows = |a: &dyn Fn(usize, usize) -> f64, r: usize, c: usize| {
         (0..r).map(|i| (0..c).map(|k| a(i, k)).collect()).collect()
     };
@@ -730,14 +734,21 @@ fn campaign_cases<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, Py
 /// The rows of case `index` of a campaign file (every plant x controller), as in
 /// `results.jsonl`. Any scheduler can map this over the cases.
 #[pyfunction]
-fn run_case<'py>(py: Python<'py>, path: PathBuf, index: usize) -> PyResult<Bound<'py, PyAny>> {
+fn run_case<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    index: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
     let c = campaign(path)?;
-    if index >= c.cases.len() {
+    // Any object, so that a negative or huge integer is this ValueError and
+    // not pyo3's OverflowError.
+    let Some(index) = index.extract::<usize>().ok().filter(|&i| i < c.cases.len()) else {
         return Err(bad(format!(
-            "case {index}: the campaign has {} cases",
-            c.cases.len()
+            "case {index}: the campaign has {} cases (0 to {})",
+            c.cases.len(),
+            c.cases.len().saturating_sub(1)
         )));
-    }
+    };
     let rows = py
         .detach(|| motodyn_core::campaign::runner::run_case(&c, index))
         .map_err(failed)?;

@@ -58,10 +58,13 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             "step_p99_ms",
             "step_max_ms",
             "clamps",
+            "qp_not_solved",
+            "fallbacks",
             "roll_error_rms_deg",
             "roll_error_max_deg",
             "friction_error_after_slip",
             "compute_s",
+            "cause",
             "error",
         ]
         .map(String::from),
@@ -93,10 +96,19 @@ pub fn write_csv(c: &Campaign, rows: &[Row], path: &Path) -> Result<()> {
             num(r.step_p99_ms),
             num(r.step_max_ms),
             r.clamps.map_or(String::new(), |c| c.to_string()),
+            r.qp_statuses.as_ref().map_or(String::new(), |q| {
+                q.iter()
+                    .filter(|(k, _)| k.as_str() != "Solved")
+                    .map(|(_, n)| n)
+                    .sum::<usize>()
+                    .to_string()
+            }),
+            r.fallbacks.map_or(String::new(), |c| c.to_string()),
             num(r.roll_error_rms_deg),
             num(r.roll_error_max_deg),
             num(r.friction_error_after_slip),
             format!("{}", r.compute_s),
+            r.cause.clone().unwrap_or_default(),
             r.error.clone().unwrap_or_default(),
         ]);
         w.write_record(&rec).map_err(err)?;
@@ -154,10 +166,32 @@ pub struct ControllerSummary {
     pub compute_s_per_case: f64,
     /// Against the best cap in hindsight (null without a best_cap controller).
     pub against_best_cap: Option<AgainstBestCap>,
+    /// The rows that did not end `ok`, by typed cause (`runner::cause`:
+    /// `no_steady_turn`, `step_size_too_small_in_a_fall`, `controller_step`,
+    /// ...).
+    #[serde(default)]
+    pub causes: BTreeMap<String, usize>,
+    /// The QP solver's statuses over every step of its runs (empty for a
+    /// controller without a QP).
+    #[serde(default)]
+    pub qp_statuses: BTreeMap<String, usize>,
+    /// Steps where it applied its fallback instead of the QP's solution (null
+    /// for a controller without a QP), and in how many runs.
+    #[serde(default)]
+    pub fallbacks: Option<Fallbacks>,
     /// Against the campaign's `reference` controller, in the same terms (where
     /// the reference holds; "cap" there means the reference): null without a
     /// reference, and for the reference itself.
     pub against_reference: Option<AgainstBestCap>,
+}
+
+/// A QP controller's fallbacks over the campaign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Fallbacks {
+    /// Control steps with the fallback applied.
+    pub steps: usize,
+    /// Runs with at least one.
+    pub runs: usize,
 }
 
 /// An estimator over the campaign's runs.
@@ -434,6 +468,30 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 worst_step_max_ms: max(&|r| r.step_max_ms, &mut mine.values().copied()),
                 compute_s_total: compute,
                 compute_s_per_case: compute / mine.len().max(1) as f64,
+                causes: {
+                    let mut m = BTreeMap::new();
+                    for r in mine.values().filter(|r| r.outcome != Outcome::Ok) {
+                        let k = r.cause.clone().unwrap_or_else(|| "unknown".into());
+                        *m.entry(k).or_insert(0) += 1;
+                    }
+                    m
+                },
+                qp_statuses: {
+                    let mut m = BTreeMap::new();
+                    for q in mine.values().filter_map(|r| r.qp_statuses.as_ref()) {
+                        for (k, n) in q {
+                            *m.entry(k.clone()).or_insert(0) += n;
+                        }
+                    }
+                    m
+                },
+                fallbacks: {
+                    let f: Vec<usize> = mine.values().filter_map(|r| r.fallbacks).collect();
+                    (!f.is_empty()).then(|| Fallbacks {
+                        steps: f.iter().sum(),
+                        runs: f.iter().filter(|&&n| n > 0).count(),
+                    })
+                },
                 against_best_cap: best
                     .filter(|_| label.as_str() != "best_cap")
                     .map(|b| against(mine, b, true)),
@@ -577,6 +635,10 @@ pub fn summary_table(s: &Summary) -> String {
             ));
         }
     }
+    for line in causes_and_statuses(s) {
+        out.push_str(&line);
+        out.push('\n');
+    }
     for p in &s.pairs {
         if p.a_holds_b_not.is_empty() && p.b_holds_a_not.is_empty() {
             continue;
@@ -589,6 +651,46 @@ pub fn summary_table(s: &Summary) -> String {
             p.a_holds_b_not.len(),
             p.b_holds_a_not.len()
         ));
+    }
+    out
+}
+
+/// Per controller: the rows not `ok` by cause, and the QP's statuses other
+/// than `Solved` with the fallbacks (the terminal's and the report's lines).
+pub fn causes_and_statuses(s: &Summary) -> Vec<String> {
+    let mut out = Vec::new();
+    let list = |m: &BTreeMap<String, usize>| {
+        m.iter()
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for c in &s.controllers {
+        if !c.causes.is_empty() {
+            out.push(format!(
+                "{} {}: not ok by cause: {}",
+                c.plant,
+                c.controller,
+                list(&c.causes)
+            ));
+        }
+        if let Some(f) = c.fallbacks {
+            let total: usize = c.qp_statuses.values().sum();
+            let mut other = c.qp_statuses.clone();
+            other.remove("Solved");
+            out.push(format!(
+                "{} {}: QP solves {total}, not Solved: {}; fallbacks {} steps in {} runs",
+                c.plant,
+                c.controller,
+                if other.is_empty() {
+                    "none".to_string()
+                } else {
+                    list(&other)
+                },
+                f.steps,
+                f.runs
+            ));
+        }
     }
     out
 }
@@ -892,6 +994,9 @@ pub fn report(dir: &Path, run: &RunRecord, file: CampaignFileSummary) -> (Page, 
     p.heading("Per controller");
     p.paragraph("\"vs best cap\": of the cases where some constant cap holds, those where the controller brakes at least the best cap's ratio less 0.02, and its falls there. Brake ratio: applied over demanded brake impulse, 5-6.5 s, over the cases it holds.");
     p.table(&CONTROLLER_HEADER, &controller_rows(s));
+    for line in causes_and_statuses(s) {
+        p.paragraph(&line);
+    }
     let estimators: Vec<Vec<String>> = s
         .controllers
         .iter()

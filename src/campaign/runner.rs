@@ -63,6 +63,10 @@ pub struct Row {
     pub outcome: Outcome,
     /// The error, if it failed.
     pub error: Option<String>,
+    /// The failure's typed cause, as the summary counts it ([`cause`]): null
+    /// for an `ok` row.
+    #[serde(default)]
+    pub cause: Option<String>,
     /// The cap (N m): a fixed cap's, or the best cap found.
     pub cap_nm: Option<f64>,
     /// Fall time (s), null if none.
@@ -105,6 +109,14 @@ pub struct Row {
     pub step_max_ms: Option<f64>,
     /// Commands the loop clamped.
     pub clamps: Option<usize>,
+    /// The QP solver's statuses over the run's steps, by name (null for a
+    /// controller without a QP).
+    #[serde(default)]
+    pub qp_statuses: Option<BTreeMap<String, usize>>,
+    /// Steps where the controller applied its fallback (the previous plan
+    /// shifted, or the rider's demand) instead of the QP's solution.
+    #[serde(default)]
+    pub fallbacks: Option<usize>,
     /// Wall time of the trim and simulation (s), no output writing.
     pub compute_s: f64,
 }
@@ -124,6 +136,59 @@ impl Row {
     }
 }
 
+/// Past this many degrees off the turn's roll at the last control step a
+/// failed simulation is one in a fall under way (the scenario's near-fall
+/// band, `run.max_roll_deviation`, is the campaign's measure of a ride gone).
+fn in_a_fall(off_turn_deg: f64, max_roll_deviation: f64) -> bool {
+    off_turn_deg > max_roll_deviation.to_degrees()
+}
+
+/// A failure's typed cause: a short name the summary counts, from the error's
+/// variant. A simulation that failed in a fall under way (the roll beyond the
+/// scenario's near-fall band off the turn's at the last control step) gets
+/// `_in_a_fall` after its cause.
+pub fn cause(e: &MpcError, max_roll_deviation: f64) -> String {
+    use motodyn_model::ModelError as M;
+    fn model(e: &M) -> &'static str {
+        match e {
+            M::StepSizeTooSmall { .. } => "step_size_too_small",
+            M::StepBudget { .. } => "step_budget",
+            M::NonFiniteState { .. } | M::NonFiniteInput { .. } => "non_finite_state",
+            M::NonFiniteJacobian { .. } => "non_finite_jacobian",
+            M::Singular { .. } => "singular_mass_matrix",
+            M::InFile { source, .. } => model(source),
+            _ => "model_error",
+        }
+    }
+    match e {
+        MpcError::Plant {
+            off_turn_deg,
+            source,
+            ..
+        } => {
+            let m = model(source);
+            if in_a_fall(*off_turn_deg, max_roll_deviation) {
+                format!("{m}_in_a_fall")
+            } else {
+                m.to_string()
+            }
+        }
+        MpcError::Model(m) | MpcError::Linearize(LinearizeError::Model(m)) => model(m).into(),
+        MpcError::Linearize(LinearizeError::NoSuchTurn { .. }) => "no_steady_turn".into(),
+        MpcError::Linearize(LinearizeError::NotConverged { .. }) => "trim_not_converged".into(),
+        MpcError::Linearize(LinearizeError::InvalidInput { .. }) => "invalid_trim_input".into(),
+        MpcError::Solver(_) => "qp_solver".into(),
+        MpcError::Riccati { .. } => "riccati".into(),
+        MpcError::ControllerReset { .. } => "controller_reset".into(),
+        MpcError::ControllerStep { .. } => "controller_step".into(),
+        MpcError::Estimator { .. } => "estimator".into(),
+        MpcError::BadCommand { .. } => "bad_command".into(),
+        MpcError::InvalidSetting { .. } => "invalid_setting".into(),
+        MpcError::InFile { source, .. } => cause(source, max_roll_deviation),
+        MpcError::Dimension { .. } | MpcError::Io { .. } | MpcError::Parse { .. } => "input".into(),
+    }
+}
+
 fn classify(e: &MpcError) -> Outcome {
     match e {
         MpcError::Linearize(
@@ -140,11 +205,11 @@ fn classify(e: &MpcError) -> Outcome {
 }
 
 fn row_of(
-    base: (usize, &BTreeMap<String, f64>, ModelKind, &str),
+    base: (usize, &BTreeMap<String, f64>, ModelKind, &str, f64),
     result: std::result::Result<(ClosedLoopRun, Option<f64>), MpcError>,
     compute_s: f64,
 ) -> Row {
-    let (case, values, plant, label) = base;
+    let (case, values, plant, label, max_roll_deviation) = base;
     let mut row = Row {
         case,
         values: values.clone(),
@@ -152,6 +217,7 @@ fn row_of(
         controller: label.to_string(),
         outcome: Outcome::Ok,
         error: None,
+        cause: None,
         cap_nm: None,
         fall_time_s: None,
         near_fall: None,
@@ -169,11 +235,14 @@ fn row_of(
         step_p99_ms: None,
         step_max_ms: None,
         clamps: None,
+        qp_statuses: None,
+        fallbacks: None,
         compute_s,
     };
     match result {
         Err(e) => {
             row.outcome = classify(&e);
+            row.cause = Some(cause(&e, max_roll_deviation));
             row.error = Some(e.to_string());
         }
         Ok((run, cap)) => {
@@ -195,6 +264,8 @@ fn row_of(
             row.step_p99_ms = s.step_ms.map(|m| m.p99);
             row.step_max_ms = s.step_ms.map(|m| m.max);
             row.clamps = Some(s.clamps.total());
+            row.qp_statuses = s.qp_status_counts;
+            row.fallbacks = s.fallbacks;
         }
     }
     row
@@ -278,7 +349,13 @@ fn run_unit(c: &Campaign, case: usize, p: usize, k: usize) -> Result<Row> {
     let start = Instant::now();
     let result = run_controller(&setup, plant, ctrl);
     Ok(row_of(
-        (case, &values, plant, label),
+        (
+            case,
+            &values,
+            plant,
+            label,
+            setup.scenario.run.max_roll_deviation,
+        ),
         result,
         start.elapsed().as_secs_f64(),
     ))

@@ -507,6 +507,12 @@ where
     let t_end = settings.t_end;
     let mut next_out = 1usize;
     let out_time = |k: usize| (k as f64 * settings.output_dt).min(t_end);
+    // How far past a step's end a sample time may fall and still be written
+    // there: rounding of k * output_dt, relative to the sample spacing and the
+    // run's length. An absolute 1e-12 s let an output_dt below it write 1e-12 /
+    // output_dt samples at the end (a fuzzed 4.8e-152 s ran out of memory).
+    let slack = 1e-9 * settings.output_dt + 4.0 * f64::EPSILON * t_end;
+    let same_time = |a: f64, b: f64| (a - b).abs() <= slack;
 
     let mut t = 0.0;
     let mut f0 = vec![0.0; n];
@@ -744,7 +750,7 @@ where
         let stop_at = first.map(|(te, _)| te);
         // Output samples up to the step end (or the terminal event).
         let horizon = stop_at.unwrap_or(t_new);
-        while next_out as f64 * settings.output_dt <= horizon + 1e-12 && out_time(next_out) <= t_end
+        while next_out as f64 * settings.output_dt <= horizon + slack && out_time(next_out) <= t_end
         {
             let to = out_time(next_out);
             if to > horizon {
@@ -755,7 +761,7 @@ where
             next_out += 1;
         }
         if let Some((te, j)) = first {
-            if traj.t.last().is_none_or(|&tl| (tl - te).abs() > 1e-12) {
+            if traj.t.last().is_none_or(|&tl| !same_time(tl, te)) {
                 dense.fill(((te - t) / h_step).clamp(0.0, 1.0), &mut buf);
                 record(&mut traj, &sys, te, &buf);
             }
@@ -788,7 +794,7 @@ where
             f0.copy_from_slice(&k[6]);
         }
     }
-    if traj.t.last().is_none_or(|&tl| (tl - t_end).abs() > 1e-12) {
+    if traj.t.last().is_none_or(|&tl| !same_time(tl, t_end)) {
         record(&mut traj, &sys, t_end, &y);
     }
     traj.stats.rhs_evals = sys.evals;

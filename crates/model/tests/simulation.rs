@@ -166,3 +166,46 @@ fn the_motorcycle_without_rider_falls_and_the_fall_time_converges() {
     let t = fall(Integrator::Rk4 { h: 5e-4 });
     assert!((t - b).abs() < 1e-4, "RK4 {t} vs DOPRI5 {b}");
 }
+
+/// The samples are `k * output_dt` up to `t_end` and `t_end` itself, however
+/// small the spacing: a sample slack of an absolute 1e-12 s once made an
+/// `output_dt` of 4.8e-152 s write samples until memory ran out (found by
+/// `python/tests/test_fuzz.py`).
+#[test]
+fn tiny_output_steps_write_the_samples_asked_for_and_no_more() {
+    let m = Oscillator { w: 3.0 };
+    for (t_end, dt, want) in [
+        (4.8e-152, 4.8e-152, 2),
+        (1e-20, 1e-21, 11),
+        (1e-12, 1e-13, 11),
+        (2.0, 0.01, 201),
+        (1.0, 0.3, 5),
+    ] {
+        let settings = Settings {
+            integrator: Integrator::Dopri5 {
+                rtol: 1e-9,
+                atol: 1e-9,
+                h_max: 0.01,
+            },
+            t_end,
+            output_dt: dt,
+            ..Settings::default()
+        };
+        let tr = simulate(
+            &m,
+            &SVector::<f64, 2>::new(0.0, 1.0),
+            [0.0; 3],
+            &ConstantInput(SVector::<f64, 1>::zeros()),
+            &settings,
+        )
+        .unwrap();
+        assert_eq!(
+            tr.t.len(),
+            want,
+            "t_end {t_end}, output_dt {dt}: {:?}",
+            &tr.t[..tr.t.len().min(5)]
+        );
+        assert_eq!(tr.t.last().copied(), Some(t_end));
+        assert!(tr.t.windows(2).all(|w| w[1] > w[0]), "{t_end} {dt}");
+    }
+}

@@ -593,29 +593,48 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
                     max_steps: settings.max_steps.saturating_sub(steps_used).max(1),
                     ..settings.clone()
                 };
-                let tr = simulate(plant, &x, pose, &law, &seg).map_err(|e| match e {
-                    ModelError::StepBudget {
-                        model, time, state, ..
-                    } => ModelError::StepBudget {
-                        model,
-                        time: time + tc,
-                        steps: settings.max_steps,
-                        state,
-                    },
-                    ModelError::StepSizeTooSmall {
-                        model,
-                        time,
-                        step,
-                        min_step,
-                        state,
-                    } => ModelError::StepSizeTooSmall {
-                        model,
-                        time: time + tc,
-                        step,
-                        min_step,
-                        state,
-                    },
-                    other => other,
+                let tr = simulate(plant, &x, pose, &law, &seg).map_err(|e| {
+                    let source = match e {
+                        ModelError::StepBudget {
+                            model, time, state, ..
+                        } => ModelError::StepBudget {
+                            model,
+                            time: time + tc,
+                            steps: settings.max_steps,
+                            state,
+                        },
+                        ModelError::StepSizeTooSmall {
+                            model,
+                            time,
+                            step,
+                            min_step,
+                            state,
+                        } => ModelError::StepSizeTooSmall {
+                            model,
+                            time: time + tc,
+                            step,
+                            min_step,
+                            state,
+                        },
+                        ModelError::NonFiniteState {
+                            model,
+                            state,
+                            value,
+                            time,
+                        } => ModelError::NonFiniteState {
+                            model,
+                            state,
+                            value,
+                            time: time + tc,
+                        },
+                        other => other,
+                    };
+                    MpcError::Plant {
+                        t,
+                        roll_deg: x[PHI].abs().to_degrees(),
+                        off_turn_deg: (x[PHI] - trim.roll).abs().to_degrees(),
+                        source,
+                    }
                 })?;
                 steps_used += tr.stats.accepted + tr.stats.rejected;
                 let (Some(xe), Some(pe), Some(ze)) =

@@ -101,6 +101,23 @@ pub enum MpcError {
         /// Its value.
         value: f64,
     },
+    /// The plant's simulation failed between two control steps (the step size
+    /// collapsed, the step budget ran out, a state stopped being a number):
+    /// the error, and where the bike was at the last control step, so that a
+    /// failure in a fall already under way is told from one in a ride.
+    #[error(
+        "the plant's simulation failed (last control step t = {t} s, |phi| = {roll_deg:.1} deg, {off_turn_deg:.1} deg off the turn's): {source}"
+    )]
+    Plant {
+        /// Time of the last control step (s).
+        t: f64,
+        /// |phi| there (deg).
+        roll_deg: f64,
+        /// |phi - the turn's roll| there (deg).
+        off_turn_deg: f64,
+        /// The simulation's error, its time that of the run.
+        source: motodyn_model::ModelError,
+    },
     /// From the model crate.
     #[error(transparent)]
     Model(#[from] motodyn_model::ModelError),
