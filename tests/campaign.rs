@@ -503,7 +503,13 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
         .replace(
             "lambda_rear_min = -0.15",
             "alpha_eq_front_margin_tracks = false\ntau_add_before_braking = true\nlambda_rear_min = -0.15",
-        );
+        )
+        // Nor did the steering's authority depend on the turn's grip
+        // (campaigns/lowside-wide.toml).
+        .lines()
+        .filter(|l| !l.starts_with("tau_add_utilization"))
+        .collect::<Vec<_>>()
+        .join("\n");
     assert_ne!(then, motodyn_mpc::settings::MPC_TOML);
     std::fs::write(&settings, then).unwrap();
     let text = std::fs::read_to_string("campaigns/lowside-envelope.toml")

@@ -226,7 +226,7 @@ def model_state_input(draw):
 speeds_x1 = st.one_of(st.none(), numbers, st.floats(1.0, 60.0))
 
 
-@fuzz(1000)
+@fuzz(2000)
 @given(msi=model_state_input(), p=params(), x1=st.one_of(speeds_x1, not_numbers))
 def test_rhs(msi, p, x1):
     model, state, inp = msi
@@ -240,7 +240,7 @@ def test_rhs(msi, p, x1):
         assert np.all(np.isfinite(out)), (model, state, inp, out)
 
 
-@fuzz(600)
+@fuzz(1000)
 @given(msi=model_state_input(), p=params(), x1=speeds_x1)
 def test_jacobians(msi, p, x1):
     model, state, inp = msi
@@ -253,7 +253,7 @@ def test_jacobians(msi, p, x1):
         assert np.all(np.isfinite(f)) and np.all(np.isfinite(a)) and np.all(np.isfinite(b)), (model, state, inp)
 
 
-@fuzz(150)
+@fuzz(300)
 @given(model=st.one_of(models, st.sampled_from(["s", "s3", "s2"])), speed=st.one_of(scalar, st.floats(0.0, 80.0), st.floats(5.0, 50.0)), roll=st.one_of(scalar, st.floats(-1.6, 1.6), st.floats(-0.7, 0.7)), p=params())
 def test_trim(model, speed, roll, p):
     p, rejected = make_params("trim", p)
@@ -264,7 +264,7 @@ def test_trim(model, speed, roll, p):
         assert all(math.isfinite(out[k]) for k in ["speed", "roll", "delta", "tau"]), out
 
 
-@fuzz(60)
+@fuzz(100)
 @given(model=st.one_of(models, known_models, known_models, known_models), speeds=st.one_of(st.lists(st.one_of(numbers, st.floats(1.0, 60.0)), max_size=3), arrays((0, 1, 3)), scalar), roll=st.one_of(numbers, st.floats(-0.8, 0.8)), p=params())
 def test_modes(model, speeds, roll, p):
     p, rejected = make_params("modes", p)
@@ -273,7 +273,7 @@ def test_modes(model, speeds, roll, p):
     call("modes", motodyn.modes, model, speeds, roll, p)
 
 
-@fuzz(150)
+@fuzz(300)
 @given(
     msi=model_state_input(),
     t_end=st.one_of(numbers, st.floats(0.0, 0.5), st.floats(0.01, 0.5)),
@@ -341,7 +341,7 @@ def short(text, t_end="0.3"):
     return text.replace("t_end = 10.0", f"t_end = {t_end}")
 
 
-@fuzz(40)
+@fuzz(80)
 @given(m=toml_mutations(), models=st.one_of(st.none(), st.lists(st.one_of(models, known_models, known_models, known_models), max_size=3), scalar))
 def test_lowside(m, models, tmp_path_factory):
     d = tmp_path_factory.mktemp("s")
@@ -420,7 +420,7 @@ estimators = st.one_of(
 )
 
 
-@fuzz(120)
+@fuzz(300)
 @given(
     controller=controllers,
     plant=st.one_of(st.sampled_from(["s", "s3", "s2"]), models),
@@ -439,7 +439,7 @@ def test_closed_loop(controller, plant, estimator, scenario, m, tmp_path_factory
     call("closed_loop", motodyn.closed_loop, controller, plant=plant, scenario=path, estimator=estimator)
 
 
-@fuzz(40)
+@fuzz(60)
 @example(m=None, index=-1, rows="real")
 @example(m=None, index=2**70, rows=[])
 @given(m=st.one_of(st.none(), toml_mutations()), index=st.one_of(st.integers(-3, 30), scalar), rows=st.one_of(st.just("real"), st.lists(st.dictionaries(st.sampled_from(["case", "plant", "controller", "outcome", "values", "x"]), JSON_VALUES, max_size=4), max_size=3), scalar))

@@ -83,6 +83,9 @@ pub struct Mpc<B> {
     /// than believed put the bound below what the steady turn needs, and the MPC
     /// leaned the bike in to obey it.)
     alpha_turn: f64,
+    /// The share of `bounds.tau_add_max` the turn's tyre utilization leaves
+    /// (0 to 1).
+    authority: f64,
     /// Whether the rider has braked in this run (the added steering torque is
     /// held at 0 until then unless `bounds.tau_add_before_braking`).
     armed: bool,
@@ -115,9 +118,27 @@ impl<B: Bike> Mpc<B> {
             alpha_margin: None,
             alpha_turn: 0.0,
             armed: false,
+            authority: 1.0,
             settings,
             prediction,
         }
+    }
+
+    /// The added steering torque's limit (N m): `bounds.tau_add_max` times the
+    /// turn's authority ([`Mpc::with_turn_utilization`]).
+    fn tau_add_limit(&self) -> f64 {
+        self.settings.bounds.tau_add_max * self.authority
+    }
+
+    /// The turn's tyre utilization (0 to 1, [`turn_utilization`]): the added
+    /// steering torque's authority falls linearly from `bounds.tau_add_max` at
+    /// the first of `bounds.tau_add_utilization` to 0 at the second.
+    pub fn with_turn_utilization(mut self, u: f64) -> Self {
+        self.authority = match self.settings.bounds.tau_add_utilization {
+            Some([lo, hi]) if u.is_finite() => ((hi - u) / (hi - lo)).clamp(0.0, 1.0),
+            _ => 1.0,
+        };
+        self
     }
 
     /// The front slip-angle bound is never below the turn's own `|alpha_eq,f|`
@@ -189,6 +210,7 @@ impl<B: Bike> Mpc<B> {
         linearized: &Linearized,
         slips: &([f64; 2], [[f64; NXA]; 2]),
         alpha_max: f64,
+        tau_max: f64,
     ) {
         let (s, prediction, last) = (&self.settings, &self.prediction, &self.last);
         let d = &mut self.data;
@@ -229,8 +251,8 @@ impl<B: Bike> Mpc<B> {
         // the command is clamped to [demand, 0] after the solve.
         d.u_lo[V_TRW] = demand - 1.0;
         d.u_hi[V_TRW] = 1.0;
-        d.u_lo[V_TAU] = -bd.tau_add_max;
-        d.u_hi[V_TAU] = bd.tau_add_max;
+        d.u_lo[V_TAU] = -tau_max;
+        d.u_hi[V_TAU] = tau_max;
         d.rate[0] = bd.tau_add_rate_max * h;
         let soft = &mut d.soft;
         soft[0].g.copy_from_slice(&g_alpha);
@@ -376,7 +398,8 @@ impl<B: Bike> Mpc<B> {
         }
         let floor = self.alpha_margin.map_or(0.0, |m| self.alpha_turn + m);
         let alpha_max = (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(floor);
-        self.update_data(&xa, demand, &lin, &slips, alpha_max);
+        let tau_max = self.tau_add_limit();
+        self.update_data(&xa, demand, &lin, &slips, alpha_max, tau_max);
         let t_qp = Instant::now();
         if self.qp.is_none() {
             self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
@@ -412,8 +435,11 @@ impl<B: Bike> Mpc<B> {
         };
         // Never more brake than the rider, never drive; the torque within its limits.
         trw = trw.clamp(demand, 0.0);
-        let m = self.settings.bounds.tau_add_max;
-        tau = if self.armed { tau.clamp(-m, m) } else { 0.0 };
+        tau = if self.armed {
+            tau.clamp(-tau_max, tau_max)
+        } else {
+            0.0
+        };
         self.last = [trw, tau];
         // The drift at this state with the inputs now decided (the model is
         // affine in them), for the next step's model-error estimate.
@@ -450,11 +476,24 @@ pub fn status_name(s: SolverStatus) -> &'static str {
 }
 
 /// The MPC with the turn's slip-angle margin, if the settings give one.
-fn margined<B: Bike>(m: Mpc<B>, at_trim: f64, margin: Option<f64>) -> Mpc<B> {
+fn margined<B: Bike>(m: Mpc<B>, at_trim: f64, margin: Option<f64>, utilization: f64) -> Mpc<B> {
+    let m = m.with_turn_utilization(utilization);
     match margin {
         Some(g) => m.with_alpha_margin(at_trim, g),
         None => m,
     }
+}
+
+/// How much of its grip the busier tyre uses in the turn `x` (the trim): the
+/// force states' resultant over the tyre's peak force, as `util_r` / `util_f`
+/// of the tables.
+pub fn turn_utilization(p: &motodyn_model::Params, x: &SVector<f64, NX>) -> f64 {
+    use motodyn_model::state::{XF, XR, YF, YR};
+    use motodyn_model::tyre::Tyre;
+    let (r, f) = (Tyre::rear(p), Tyre::front(p));
+    let ur = x[XR].hypot(x[YR]) / r.peak_x().max(r.peak_y());
+    let uf = x[XF].hypot(x[YF]) / f.peak_x().max(f.peak_y());
+    ur.max(uf)
 }
 
 /// An [`Mpc`] over any of the prediction models, behind one type.
@@ -518,21 +557,25 @@ impl Controller for MpcController {
         let settings = self.settings.clone();
         let at_trim = S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs();
         let margin = settings.bounds.alpha_eq_front_margin;
+        let utilization = turn_utilization(&p, &ctx.trim.x);
         self.inner = Some(match settings.mpc.prediction_model {
             ModelKind::S2 => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn)),
                 at_trim,
                 margin,
+                utilization,
             )),
             ModelKind::S => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S::new(p)?, s, turn)),
                 at_trim,
                 margin,
+                utilization,
             )),
             _ => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn)),
                 at_trim,
                 margin,
+                utilization,
             )),
         });
         Ok(())

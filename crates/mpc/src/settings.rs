@@ -279,6 +279,15 @@ pub struct Bounds {
     /// (`tests/do_no_harm.rs`). `true`: it steers from the first step.
     #[serde(default)]
     pub tau_add_before_braking: bool,
+    /// `[full, none]`, optional: the added steering torque's authority falls
+    /// linearly from `tau_add_max` where the turn uses `full` of the busier
+    /// tyre's grip (force over peak force, at the believed trim) to 0 where it
+    /// uses `none`. Absent: the full `tau_add_max` in every turn. A turn that
+    /// uses 93-97 % of its grip (44-50 deg of roll) has none to give the
+    /// steering: with 10 N m the MPC leaned such turns down where a constant
+    /// brake cap holds, with 2 N m it held them (`campaigns/lowside-wide.toml`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau_add_utilization: Option<[f64; 2]>,
     /// Rear lambda soft lower limit (-).
     pub lambda_rear_min: f64,
     /// |phi - phi_t| soft limit (rad).
@@ -409,6 +418,15 @@ impl MpcSettings {
         }
         if let Some(m) = b.alpha_eq_front_margin {
             positive("bounds.alpha_eq_front_margin", m)?;
+        }
+        if let Some([lo, hi]) = b.tau_add_utilization
+            && !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.5)
+        {
+            return Err(bad(
+                "bounds.tau_add_utilization",
+                if lo.is_finite() { hi } else { lo },
+                "must be [full, none] with 0 <= full < none <= 1.5",
+            ));
         }
         positive("bounds.roll_band", b.roll_band)?;
         let e = &self.estimator;

@@ -100,6 +100,9 @@ fn settings_before_the_campaign() -> MpcSettings {
     // first step.
     m.mpc.disturbance_time_constant = 0.0;
     m.bounds.tau_add_before_braking = true;
+    // Nor did its steering's authority depend on the turn's grip
+    // (campaigns/lowside-wide.toml).
+    m.bounds.tau_add_utilization = None;
     m
 }
 
