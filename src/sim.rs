@@ -5,9 +5,9 @@ use motodyn_model::simulate::{Integrator, Settings};
 
 /// The most samples a simulation writes: 1e6 (2000 s at the 2 ms of the
 /// shipped scenarios). The trajectory, its table of 37 columns and, from Python,
-/// the arrays hold about 750 bytes a sample, so 1e6 samples are about 0.75 GB; at
-/// the former 1e7 a fuzzed Python call took 7 GB and a few of them the machine's
-/// 24 GB (`python/tests/test_fuzz.py`).
+/// the arrays hold about 600 bytes a sample (0.28 GB of peak memory measured for
+/// 456 504 samples of S from Python), so 1e6 samples are about 0.6 GB; the
+/// former 1e7 let one call take 6 GB.
 pub const MAX_SAMPLES: f64 = 1e6;
 
 /// Adaptive Dormand-Prince with `rtol = atol = tol` and steps of at most 0.02 s.

@@ -64,8 +64,11 @@ const CASES: [(usize, &str); 10] = [
         801,
         "MPC fell at 8.53 s after the braking, 47 deg at 28 m/s",
     ),
-    (628, "MPC fell at 8.99 s after the braking, 12 m/s"),
-    (782, "MPC fell at 9.17 s after the braking, 10 m/s"),
+    (
+        199,
+        "held before and after: 38 deg at 11 m/s, braking 0.7 of the demand",
+    ),
+    (870, "held before and after: 42 deg at 13 m/s"),
     (
         26,
         "the rider's simulation diverged in its fall (step size below 1e-9 s)",
