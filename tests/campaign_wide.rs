@@ -74,7 +74,7 @@ const CASES: [(usize, &str); 10] = [
         "the rider's simulation diverged in its fall (step size below 1e-9 s)",
     ),
     (3, "one best-cap run diverged and failed the whole search"),
-    (0, "no steady turn: 41 deg at 53 m/s on a 0.81 road"),
+    (2, "no steady turn: 48.7 deg at 30.5 m/s on a 1.13 road (it exists to 48.0 deg)"),
 ];
 
 #[test]
@@ -144,8 +144,8 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
         }
     }
     // What happened in the named cases.
-    assert_eq!(get(0, "mpc").outcome, Outcome::NoTurn);
-    assert_eq!(get(0, "mpc").cause.as_deref(), Some("no_steady_turn"));
+    assert_eq!(get(2, "mpc").outcome, Outcome::NoTurn);
+    assert_eq!(get(2, "mpc").cause.as_deref(), Some("no_steady_turn"));
     let rider26 = get(26, "rider");
     assert_eq!(rider26.outcome, Outcome::SimError, "{rider26:?}");
     assert_eq!(
