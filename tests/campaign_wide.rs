@@ -74,7 +74,10 @@ const CASES: [(usize, &str); 10] = [
         "the rider's simulation diverged in its fall (step size below 1e-9 s)",
     ),
     (3, "one best-cap run diverged and failed the whole search"),
-    (2, "no steady turn: 48.7 deg at 30.5 m/s on a 1.13 road (it exists to 48.0 deg)"),
+    (
+        2,
+        "no steady turn: 48.7 deg at 30.5 m/s on a 1.13 road (it exists to 48.0 deg)",
+    ),
 ];
 
 #[test]

@@ -180,6 +180,16 @@ def make_params(name, p):
     return p, False
 
 
+def model_call(name, f, msi, p, x1):
+    """f(model, state, input, params, x1) through `call`, the params drawn
+    (None without a call when their dict was rejected)."""
+    model, state, inp = msi
+    p, rejected = make_params(name, p)
+    if rejected and p is None:
+        return None
+    return call(name, f, model, state, inp, p, x1)
+
+
 # --- the functions -------------------------------------------------------------
 
 
@@ -229,11 +239,7 @@ speeds_x1 = st.one_of(st.none(), numbers, st.floats(1.0, 60.0))
 @fuzz(2000)
 @given(msi=model_state_input(), p=params(), x1=st.one_of(speeds_x1, not_numbers))
 def test_rhs(msi, p, x1):
-    model, state, inp = msi
-    p, rejected = make_params("rhs", p)
-    if rejected and p is None:
-        return
-    out = call("rhs", motodyn.rhs, model, state, inp, p, x1)
+    out = model_call("rhs", motodyn.rhs, msi, p, x1)
     if out is not None:
         assert isinstance(out, np.ndarray) and out.dtype == np.float64
         # A returned derivative is finite: non-finite ones are errors.
@@ -243,11 +249,7 @@ def test_rhs(msi, p, x1):
 @fuzz(1000)
 @given(msi=model_state_input(), p=params(), x1=speeds_x1)
 def test_jacobians(msi, p, x1):
-    model, state, inp = msi
-    p, rejected = make_params("jacobians", p)
-    if rejected and p is None:
-        return
-    out = call("jacobians", motodyn.jacobians, model, state, inp, p, x1)
+    out = model_call("jacobians", motodyn.jacobians, msi, p, x1)
     if out is not None:
         f, a, b = out
         assert np.all(np.isfinite(f)) and np.all(np.isfinite(a)) and np.all(np.isfinite(b)), (model, state, inp)

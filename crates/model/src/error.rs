@@ -177,6 +177,19 @@ pub enum ModelError {
 }
 
 impl ModelError {
+    /// The same error with its simulation time moved by `dt` (s), for a run
+    /// made of segments simulated from their own zero: the segment's start
+    /// added (the errors without a time unchanged).
+    pub fn later_by(mut self, dt: f64) -> Self {
+        match &mut self {
+            Self::StepBudget { time, .. }
+            | Self::StepSizeTooSmall { time, .. }
+            | Self::NonFiniteState { time, .. } => *time += dt,
+            _ => {}
+        }
+        self
+    }
+
     /// This error as met in the file `path` (a value that breaks a rule: the
     /// message then names the file as well as the field).
     pub fn in_file(self, path: &str) -> Self {

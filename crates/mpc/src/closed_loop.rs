@@ -594,38 +594,15 @@ fn run_on<P: Bike, C: Controller + ?Sized>(
                     ..settings.clone()
                 };
                 let tr = simulate(plant, &x, pose, &law, &seg).map_err(|e| {
-                    let source = match e {
+                    // The run's time, and the run's whole step budget.
+                    let source = match e.later_by(tc) {
                         ModelError::StepBudget {
                             model, time, state, ..
                         } => ModelError::StepBudget {
                             model,
-                            time: time + tc,
+                            time,
                             steps: settings.max_steps,
                             state,
-                        },
-                        ModelError::StepSizeTooSmall {
-                            model,
-                            time,
-                            step,
-                            min_step,
-                            state,
-                        } => ModelError::StepSizeTooSmall {
-                            model,
-                            time: time + tc,
-                            step,
-                            min_step,
-                            state,
-                        },
-                        ModelError::NonFiniteState {
-                            model,
-                            state,
-                            value,
-                            time,
-                        } => ModelError::NonFiniteState {
-                            model,
-                            state,
-                            value,
-                            time: time + tc,
                         },
                         other => other,
                     };
