@@ -130,7 +130,8 @@ impl<B: Bike> Mpc<B> {
         self.settings.bounds.tau_add_max * self.authority
     }
 
-    /// The turn's tyre utilization (0 to 1, [`turn_utilization`]): the added
+    /// The turn's tyre utilization (0 to 1, the busier tyre's force over its
+    /// peak force, [`motodyn_model::S::utilization`]): the added
     /// steering torque's authority falls linearly from `bounds.tau_add_max` at
     /// the first of `bounds.tau_add_utilization` to 0 at the second.
     pub fn with_turn_utilization(mut self, u: f64) -> Self {
@@ -484,18 +485,6 @@ fn margined<B: Bike>(m: Mpc<B>, at_trim: f64, margin: Option<f64>, utilization: 
     }
 }
 
-/// How much of its grip the busier tyre uses in the turn `x` (the trim): the
-/// force states' resultant over the tyre's peak force, as `util_r` / `util_f`
-/// of the tables.
-pub fn turn_utilization(p: &motodyn_model::Params, x: &SVector<f64, NX>) -> f64 {
-    use motodyn_model::state::{XF, XR, YF, YR};
-    use motodyn_model::tyre::Tyre;
-    let (r, f) = (Tyre::rear(p), Tyre::front(p));
-    let ur = x[XR].hypot(x[YR]) / r.peak_x().max(r.peak_y());
-    let uf = x[XF].hypot(x[YF]) / f.peak_x().max(f.peak_y());
-    ur.max(uf)
-}
-
 /// An [`Mpc`] over any of the prediction models, behind one type.
 trait MpcStep {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision>;
@@ -555,9 +544,12 @@ impl Controller for MpcController {
     fn reset(&mut self, ctx: &LoopContext<'_>) -> std::result::Result<(), ControllerError> {
         let (p, s, turn) = (ctx.params.clone(), ctx.scenario, ctx.turn());
         let settings = self.settings.clone();
-        let at_trim = S::new(p.clone())?.tyres(&ctx.trim.x).front.alpha_eq.abs();
+        let s_model = S::new(p.clone())?;
+        let at_trim = s_model.tyres(&ctx.trim.x).front.alpha_eq.abs();
         let margin = settings.bounds.alpha_eq_front_margin;
-        let utilization = turn_utilization(&p, &ctx.trim.x);
+        // The busier tyre's share of its grip in the believed turn.
+        let [ur, uf] = s_model.utilization(&ctx.trim.x);
+        let utilization = ur.max(uf);
         self.inner = Some(match settings.mpc.prediction_model {
             ModelKind::S2 => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn)),

@@ -179,12 +179,20 @@ impl S {
         [x_r * (1.0 / p.geometry.rr), x_f * (1.0 / p.geometry.rf)]
     }
 
+    /// How much of its grip each tyre uses, `[rear, front]`: the force states'
+    /// resultant over the tyre's peak force (`util_r`, `util_f` of the tables).
+    pub fn utilization(&self, x: &SVector<f64, NX>) -> [f64; 2] {
+        [
+            x[XR].hypot(x[YR]) / self.rear.peak_x().max(self.rear.peak_y()),
+            x[XF].hypot(x[YF]) / self.front.peak_x().max(self.front.peak_y()),
+        ]
+    }
+
     pub(crate) fn signals_of(&self, x: &SVector<f64, NX>) -> Vec<f64> {
         let ty = self.tyres(x);
         let (sxr, syr) = ty.rear.theoretical();
         let (sxf, syf) = ty.front.theoretical();
-        let util_r = x[XR].hypot(x[YR]) / self.rear.peak_x().max(self.rear.peak_y());
-        let util_f = x[XF].hypot(x[YF]) / self.front.peak_x().max(self.front.peak_y());
+        let [util_r, util_f] = self.utilization(x);
         vec![
             ty.rear.lambda,
             ty.rear.alpha,
