@@ -4,7 +4,7 @@
 //! the ones that once failed) are run in full. Every row that is not `ok` has a
 //! typed cause the summary counts; the MPC holds wherever the best cap holds;
 //! every QP status is counted. The full campaign is run by
-//! `motodyn campaign campaigns/lowside-wide.toml --out out/wide` (about 20
+//! `motodyn campaign campaigns/lowside-wide.toml --out out/wide` (13
 //! minutes on 2 cores; README, "The wide envelope").
 
 use motodyn::campaign::runner::{Outcome, Row, run_case};
