@@ -9,12 +9,14 @@
 //! - [`modes`]: weave / wobble / capsize sweeps in speed: JSON, CSV, report, plots;
 //! - [`mpc`]: the controller study (rider, fixed cap, MPC, LQR on plants S3 and S);
 //! - [`sim`]: the settings of a constant-input simulation;
+//! - [`fmu`]: FMI 2.0 Co-Simulation archives of the plant and the controllers;
 //! - [`campaign`]: envelope campaigns over speed, roll, friction, braking, any
 //!   field: cases in parallel, `results.csv`, `summary.json`, maps.
 #![warn(missing_docs)]
 
 pub mod campaign;
 pub mod error;
+pub mod fmu;
 pub mod lowside;
 pub mod modes;
 pub mod mpc;

@@ -156,6 +156,35 @@ enum Command {
         #[arg(long, value_name = "N", conflicts_with = "resume")]
         case: Option<usize>,
     },
+    /// Write an FMI 2.0 Co-Simulation FMU: the plant (torques in), with
+    /// --scenario the scenario plant (rider, brake demand, steering lock and
+    /// wheel-lock guard inside; a controller's command in), or with
+    /// --controller a controller (states in, command out). For Simulink,
+    /// OpenModelica, Dymola, FMPy.
+    Fmu {
+        /// Plant model: s or s3 (for --controller, the plant class it is designed for).
+        #[arg(long, default_value = "s")]
+        model: String,
+        /// Scenario file (TOML): the scenario plant; with --controller, the
+        /// controller's scenario (the shipped reference lowside if absent).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Controller settings (TOML), e.g. scenarios/mpc.toml: the controller FMU.
+        #[arg(long)]
+        controller: Option<PathBuf>,
+        /// Which controller: mpc, lqr or lqr_scheduled.
+        #[arg(long, default_value = "mpc")]
+        kind: String,
+        /// The plant FMU's default parameter file (packed beside the shipped sets).
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// The FMU binary (libmotodyn_fmu.so); beside this executable if absent.
+        #[arg(long)]
+        lib: Option<PathBuf>,
+        /// The archive, DIR/<modelIdentifier>.fmu.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Rebuild DIR/report.html from the results in DIR (the output directory of
     /// lowside, mpc, modes or campaign): its summary.json and figures.
     Report {
@@ -407,6 +436,48 @@ fn run(cli: Cli) -> Result<()> {
             )];
             let files = modes::write_study(&sweeps, &out, &shapes, inputs)?;
             println!("wrote {} files into {}", files.len(), out.display());
+            Ok(())
+        }
+        Command::Fmu {
+            model,
+            scenario,
+            controller,
+            kind,
+            params,
+            lib,
+            out,
+        } => {
+            let choice = match kind.as_str() {
+                "mpc" => motodyn_fmu::ControllerChoice::Mpc,
+                "lqr" => motodyn_fmu::ControllerChoice::Lqr,
+                "lqr_scheduled" => motodyn_fmu::ControllerChoice::LqrScheduled,
+                other => bail!("--kind must be mpc, lqr or lqr_scheduled, got `{other}`"),
+            };
+            if controller.is_none() && kind != "mpc" {
+                bail!("--kind needs --controller");
+            }
+            if params.is_some() && (scenario.is_some() || controller.is_some()) {
+                bail!("--params is for the plant FMU; a scenario names its own parameters");
+            }
+            let req = motodyn::fmu::FmuRequest {
+                model: model.parse()?,
+                scenario,
+                controller,
+                choice,
+                params,
+                lib,
+                out: out.clone(),
+            };
+            let w = motodyn::fmu::write(&req)?;
+            println!(
+                "wrote {} ({:?} FMU `{}`, {} variables, GUID {}, {} bytes)",
+                out.display(),
+                w.kind,
+                w.model_identifier,
+                w.variables,
+                w.guid,
+                w.bytes
+            );
             Ok(())
         }
         Command::Report { dir } => {

@@ -28,24 +28,35 @@ use nalgebra::SVector;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-/// The plant's input law over one control period.
-struct PlantLaw {
-    rider: RiderLaw,
-    lock: SteeringLock,
-    brake: BrakeProfile,
-    t0: f64,
-    z0: f64,
+/// The plant's input law over one control period (also the scenario plant
+/// FMU's, `crates/fmu`): the rider's torque, the steering lock and the added
+/// torque steer; the brake is the command held, never more than the rider's
+/// demand, through the wheel-lock guard. Time `t` is counted from `t0`.
+#[derive(Debug, Clone)]
+pub struct PlantLaw {
+    /// The rider (about the plant's own turn).
+    pub rider: RiderLaw,
+    /// The steering lock.
+    pub lock: SteeringLock,
+    /// The rider's brake demand and the wheel-lock guard.
+    pub brake: BrakeProfile,
+    /// The period's start (s).
+    pub t0: f64,
+    /// The rider's integrator at `t0` (rad s).
+    pub z0: f64,
     /// Brake command (N m, <= 0) or `None` for the rider's demand.
-    trw_cmd: Option<f64>,
-    tau_add: f64,
+    pub trw_cmd: Option<f64>,
+    /// Added steering torque (N m).
+    pub tau_add: f64,
     /// The wheels' angles (rad) at `t0`, integrated beside the plant when wheel
     /// sensors count teeth; `None` otherwise (the integrated vector, and so the
     /// run, is then the same as without sensors).
-    wheels0: Option<[f64; 2]>,
+    pub wheels0: Option<[f64; 2]>,
 }
 
 impl PlantLaw {
-    fn applied(&self, t: f64, thrd: f64) -> f64 {
+    /// The applied rear torque `t` after `t0` with the rear wheel's spin `thrd`.
+    pub fn applied(&self, t: f64, thrd: f64) -> f64 {
         let demand = self.brake.demand(self.t0 + t);
         let cmd = match self.trw_cmd {
             Some(c) => c.max(demand).min(0.0_f64.max(demand)),
@@ -280,7 +291,10 @@ pub const RAISED_FRICTION_MARGIN: f64 = 1.05;
 /// is raised to [`RAISED_FRICTION_MARGIN`] times the least scale (found by
 /// bisection to 0.1 %) at which the nominal model holds the turn, and the
 /// believed turn is that model's at the scenario's roll.
-fn nominal_trim<P: Bike>(
+///
+/// # Errors
+/// The nominal model has no such turn even with its friction raised 4-fold.
+pub fn nominal_trim<P: Bike>(
     (kind, plant): (ModelKind, &P),
     nominal: &Params,
     scenario: &Scenario,
@@ -332,7 +346,7 @@ fn nominal_trim<P: Bike>(
 /// The loop's rules on one command with the rider's demand `demand` now and the
 /// previous step's `tau_prev`; `limits` = (|tau_add| bound, its change per
 /// period). Returns the command as applied and counts the clamps.
-fn enforce(
+pub fn enforce(
     cmd: &Command,
     demand: f64,
     tau_prev: f64,
