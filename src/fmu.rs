@@ -8,7 +8,7 @@
 //! the two cannot disagree; a resource that does not load fails here first.
 
 use anyhow::{Context, Result, bail};
-use motodyn_fmu::{CONFIG_FILE, ControllerChoice, FmuConfig, FmuKind, Instance, guid_of};
+use motodyn_fmu::{ControllerChoice, FmuKind, package};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params};
 use motodyn_mpc::settings::MpcSettings;
@@ -138,83 +138,42 @@ fn pack_scenario(path: &Path, files: &mut Vec<(String, Vec<u8>)>) -> Result<Scen
 /// Bad files (the scenario, the settings, the parameters), the binary not
 /// found, the archive not writable.
 pub fn write(req: &FmuRequest) -> Result<FmuWritten> {
-    if !matches!(req.model, ModelKind::S | ModelKind::S3) {
-        bail!("--model must be s or s3");
-    }
     let id = identifier_of(&req.out)?;
     let lib = find_library(req.lib.as_deref())?;
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
-    let model = if req.model == ModelKind::S { "s" } else { "s3" };
-    let kind = match (&req.controller, &req.scenario) {
-        (Some(_), _) => FmuKind::Controller,
-        (None, Some(_)) => FmuKind::Scenario,
-        (None, None) => FmuKind::Plant,
+    let scenario = match &req.scenario {
+        Some(p) => Some(pack_scenario(p, &mut files)?),
+        None if req.controller.is_some() => Some(Scenario::reference()),
+        None => None,
     };
-    let (mut stop, mut step) = (10.0, 0.01);
-    let mut params_file = None;
-    let mut scenario_file = None;
-    let mut controller_file = None;
-    match kind {
-        FmuKind::Plant => {
-            files.push((
-                "bonci2017.toml".into(),
-                Params::default().to_toml_string().into_bytes(),
-            ));
-            files.push((
-                "bonci2017-paper-load.toml".into(),
-                Params::paper_load().to_toml_string().into_bytes(),
-            ));
-            if let Some(p) = &req.params {
-                let params = Params::load(p)?;
-                let name = p
-                    .file_name()
-                    .and_then(|n| n.to_str())
-                    .with_context(|| format!("--params {}: no file name", p.display()))?
-                    .to_string();
-                files.retain(|(n, _)| *n != name);
-                files.push((name.clone(), params.to_toml_string().into_bytes()));
-                params_file = Some(name);
-            }
+    let controller = match &req.controller {
+        Some(c) => {
+            MpcSettings::load(c)?;
+            Some(std::fs::read(c).with_context(|| format!("--controller {}", c.display()))?)
         }
-        FmuKind::Scenario | FmuKind::Controller => {
-            let scn = match &req.scenario {
-                Some(p) => pack_scenario(p, &mut files)?,
-                None => Scenario::reference(),
-            };
-            stop = scn.run.t_end;
-            files.push(("scenario.toml".into(), scn.to_toml_string().into_bytes()));
-            scenario_file = Some("scenario.toml".to_string());
-            if let Some(c) = &req.controller {
-                let s = MpcSettings::load(c)?;
-                step = s.period();
-                let text =
-                    std::fs::read(c).with_context(|| format!("--controller {}", c.display()))?;
-                files.push(("controller.toml".into(), text));
-                controller_file = Some("controller.toml".to_string());
-            }
-        }
-    }
-    let version = env!("CARGO_PKG_VERSION").to_string();
-    let mut config = FmuConfig {
-        kind,
-        model_identifier: id.clone(),
-        guid: String::new(),
-        model: model.into(),
-        scenario: scenario_file,
-        controller_file,
-        controller: (kind == FmuKind::Controller).then_some(req.choice),
-        params_file,
-        version,
+        None => None,
     };
-    let mut parts: Vec<Vec<u8>> = vec![toml::to_string(&config)?.into_bytes()];
-    for (n, b) in &files {
-        parts.push(n.clone().into_bytes());
-        parts.push(b.clone());
-    }
-    let refs: Vec<&[u8]> = parts.iter().map(Vec::as_slice).collect();
-    config.guid = guid_of(&refs);
-    files.push((CONFIG_FILE.into(), toml::to_string(&config)?.into_bytes()));
-
+    let params = match &req.params {
+        Some(p) => {
+            let name = p
+                .file_name()
+                .and_then(|n| n.to_str())
+                .with_context(|| format!("--params {}: no file name", p.display()))?
+                .to_string();
+            Some((name, Params::load(p)?))
+        }
+        None => None,
+    };
+    let contents = package::contents(package::Request {
+        identifier: id.clone(),
+        model: req.model,
+        scenario,
+        controller,
+        choice: req.choice,
+        params,
+        files,
+    })
+    .map_err(|f| anyhow::anyhow!("{}", f.message))?;
     // The resources as the FMU will see them, and an instance made from them.
     let stage = std::env::temp_dir().join(format!(
         "motodyn-fmu-{}-{}",
@@ -223,33 +182,9 @@ pub fn write(req: &FmuRequest) -> Result<FmuWritten> {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos())
     ));
-    std::fs::create_dir_all(&stage)?;
-    let made = (|| -> Result<String> {
-        for (n, b) in &files {
-            std::fs::write(stage.join(n), b)?;
-        }
-        let inst = Instance::new(&id, &config.guid, &stage)
-            .map_err(|f| anyhow::anyhow!("{}", f.message))?;
-        let (name, what) = match kind {
-            FmuKind::Plant => (
-                format!("motodyn {}", model.to_uppercase()),
-                "the two-body motorcycle (Bonci et al. 2017), torques in",
-            ),
-            FmuKind::Scenario => (
-                format!("motodyn {} scenario", model.to_uppercase()),
-                "the motorcycle with a scenario's rider, brake demand, steering lock and wheel-lock guard inside; a controller's command in",
-            ),
-            FmuKind::Controller => (
-                format!("motodyn {:?} controller", req.choice).to_lowercase(),
-                "an active-safety controller of the motorcycle: states, brake demand in; rear torque command and added steering torque out",
-            ),
-        };
-        Ok(motodyn_fmu::model_description(
-            &inst, &name, what, stop, step,
-        ))
-    })();
+    let made = package::stage(&contents, &stage);
     let _ = std::fs::remove_dir_all(&stage);
-    let xml = made?;
+    let xml = made.map_err(|f| anyhow::anyhow!("{}", f.message))?;
     let nvars = xml.matches("<ScalarVariable ").count();
 
     if let Some(dir) = req.out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -272,16 +207,16 @@ pub fn write(req: &FmuRequest) -> Result<FmuWritten> {
     )?;
     zip.write_all(&so)?;
     zip.add_directory("resources/", opts)?;
-    for (n, b) in &files {
+    for (n, b) in &contents.files {
         zip.start_file(format!("resources/{n}"), opts)?;
         zip.write_all(b)?;
     }
     zip.finish()?;
     let bytes = std::fs::metadata(&req.out)?.len();
     Ok(FmuWritten {
-        kind,
+        kind: contents.config.kind,
         model_identifier: id,
-        guid: config.guid,
+        guid: contents.config.guid,
         variables: nvars,
         bytes,
     })

@@ -903,6 +903,12 @@ impl Instance {
                 "communication step size {h} must be finite and positive"
             )));
         }
+        if self.fallen() {
+            return Err(Fail::error(format!(
+                "the bike fell at t = {} s: no step after a fall (restore a saved FMU state, or reset)",
+                self.time()
+            )));
+        }
         let now = self.time();
         if !(t.is_finite() && (t - now).abs() <= 1e-9 * h.max(now.abs() * 1e-3).max(1e-12)) {
             return Err(Fail::error(format!(
@@ -956,12 +962,6 @@ impl Instance {
 
 impl PlantFmu {
     fn step(&mut self, h: f64) -> R<()> {
-        if self.st.fallen {
-            return Err(Fail::error(format!(
-                "the bike fell at t = {} s: no step after a fall (restore a saved FMU state, or reset)",
-                self.st.t
-            )));
-        }
         let model = self
             .model
             .as_ref()
@@ -1030,12 +1030,6 @@ impl ScenarioFmu {
     }
 
     fn step(&mut self, h: f64) -> R<()> {
-        if self.st.fallen {
-            return Err(Fail::error(format!(
-                "the bike fell at t = {} s: no step after a fall (restore a saved FMU state, or reset)",
-                self.st.t
-            )));
-        }
         let model = self
             .model
             .as_ref()

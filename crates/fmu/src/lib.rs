@@ -35,6 +35,7 @@ pub mod config;
 pub mod description;
 pub mod ffi;
 pub mod instance;
+pub mod package;
 pub mod vars;
 
 pub use config::{CONFIG_FILE, ControllerChoice, FmuConfig, FmuKind, guid_of};
