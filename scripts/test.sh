@@ -3,10 +3,13 @@
 # profile), then the Python package built by maturin into a virtual environment
 # (.venv, made here if absent) and its pytest suite. Needs the Rust toolchain,
 # Python 3.9+ with venv and pip, and the package index for numpy, pytest, dask,
-# distributed, maturin, scipy and matplotlib.
+# distributed, maturin, scipy, matplotlib and fmpy.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo test --workspace --release
+# The FMU tests (python/tests/test_fmu.py) run `target/release/motodyn fmu`,
+# which packs target/release/libmotodyn_fmu.so.
+cargo build --release -p motodyn -p motodyn-fmu
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
