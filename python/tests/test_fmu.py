@@ -187,6 +187,25 @@ def test_the_plant_fmu_follows_a_piecewise_input_table(fmus):
         assert ratio < 10, f"{n}: {ratio:.2f} x the tolerance"
 
 
+def test_the_fmu_closed_loop_is_motodyn_mpc_with_a_belief(tmp_path):
+    """A controller that believes the road grips 10 % more than it does."""
+    text = (ROOT / "scenarios" / "lowside-belief.toml").read_text()
+    assert "\nroad_friction = 1.0 " in text
+    scenario = tmp_path / "belief.toml"
+    scenario.write_text(text.replace("\nroad_friction = 1.0 ", "\nroad_friction = 1.1 "))
+    plant, ctrl = tmp_path / "belief_s.fmu", tmp_path / "belief_mpc.fmu"
+    motodyn_cli("fmu", "--model", "s", "--scenario", scenario, "--out", plant)
+    motodyn_cli("fmu", "--model", "s", "--scenario", scenario, "--controller",
+                ROOT / "scenarios" / "mpc.toml", "--out", ctrl)
+    motodyn_cli("mpc", "--plant", "s", "--scenario", scenario, "--out", tmp_path / "mpc")
+    runs = json.loads((tmp_path / "mpc" / "summary.json").read_text())["runs"]
+    want = runs[2]
+    assert want["controller"] == "mpc" and want["nominal_road_friction"] == 1.1
+    r = _cosim().cosim(str(plant), str(ctrl))
+    assert (r["fall_time_s"] is None) == (want["fall_time_s"] is None)
+    assert abs(r["brake_impulse_ratio"] - want["brake_impulse_ratio"]) <= 1e-6
+
+
 @pytest.mark.parametrize("model", ["s", "s3"])
 def test_the_fmu_closed_loop_is_motodyn_mpc(fmus, tmp_path, model):
     motodyn_cli("mpc", "--plant", model, "--out", tmp_path / "mpc")

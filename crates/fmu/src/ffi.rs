@@ -158,7 +158,9 @@ unsafe fn with(
     let comp = unsafe { &mut *p };
     match r {
         Ok(Ok(())) => {
-            comp.log(Status::Ok, &format!("{what}: ok"));
+            if comp.logging_on {
+                comp.log(Status::Ok, &format!("{what}: ok"));
+            }
             OK
         }
         Ok(Err(Fail { status, message })) => {

@@ -749,7 +749,11 @@ impl Instance {
         for v in &vars {
             self.require_values(v)?;
         }
-        if let Body::Controller(c) = &mut self.body {
+        // Reading an output at a sample instant computes the command (not
+        // reading a parameter: `period` is read before the inputs are set).
+        if let Body::Controller(c) = &mut self.body
+            && vars.iter().any(|v| v.causality == Causality::Output)
+        {
             c.sample_if_due()?;
         }
         let cache = self.outputs();

@@ -77,6 +77,11 @@ pub fn contents(req: Request) -> R<Contents> {
         }
         FmuKind::Scenario | FmuKind::Controller => {
             let scn = req.scenario.unwrap_or_else(Scenario::reference);
+            if kind == FmuKind::Scenario && scn.sensors.as_ref().is_some_and(|s| !s.is_ideal()) {
+                return Err(Fail::error(
+                    "the scenario's [sensors] are not simulated inside the FMU: the scenario plant outputs the true states (a host's sensor models and estimator go between the two FMUs); remove the section or set preset = \"ideal\"",
+                ));
+            }
             experiment.0 = scn.run.t_end;
             files.push(("scenario.toml".into(), scn.to_toml_string().into_bytes()));
             scenario_file = Some("scenario.toml".to_string());
@@ -86,6 +91,11 @@ pub fn contents(req: Request) -> R<Contents> {
                     "the controller settings",
                 )
                 .map_err(|e| Fail::error(e.to_string()))?;
+                if s.estimator.kind != motodyn_mpc::settings::EstimatorKind::Truth {
+                    return Err(Fail::error(
+                        "the controller FMU reads the states its inputs give (the host's measurements or estimates): the settings' [estimator] is not run inside it; remove the section or set kind = \"truth\"",
+                    ));
+                }
                 experiment.1 = s.period();
                 files.push(("controller.toml".into(), text));
                 controller_file = Some("controller.toml".to_string());

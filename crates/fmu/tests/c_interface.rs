@@ -416,14 +416,32 @@ fn fmu_states_restore_and_deserialize_bit_for_bit() {
     }
 }
 
-/// The scenario plant FMU and the MPC FMU, wired as `motodyn mpc` wires them,
-/// give the closed loop's samples bit for bit.
-#[test]
-fn the_fmu_pair_is_the_closed_loop_bit_for_bit() {
-    let scn = Scenario::reference();
+/// The scenario plant FMU and the MPC FMU of `scn`, wired as `motodyn mpc`
+/// wires them: the closed loop's samples bit for bit.
+fn fmu_pair_equals_closed_loop(scn: Scenario, model: ModelKind) {
+    let truth = scn.load_params().unwrap();
+    let nominal = scn.nominal_params(&truth).unwrap();
     let mut mpc = MpcController::new(MpcSettings::default());
-    let reference = closed_loop::run(&scn, ModelKind::S3, &mut mpc).unwrap();
-    let (ps, cs) = (scenario_plant(ModelKind::S3), controller(ModelKind::S3));
+    let reference = closed_loop::run_believing(
+        &scn,
+        &truth,
+        &nominal,
+        model,
+        &mut mpc,
+        motodyn_mpc::estimator::Knowledge::FullState,
+    )
+    .unwrap();
+    let with = |controller: Option<Vec<u8>>| {
+        staged(Request {
+            scenario: Some(scn.clone()),
+            controller,
+            ..request(model)
+        })
+    };
+    let (ps, cs) = (
+        with(None),
+        with(Some(MpcSettings::default().to_toml_string().into_bytes())),
+    );
     let (p, c) = (Fmu::new(&ps), Fmu::new(&cs));
     assert_eq!(p.init(&[]), OK);
     assert_eq!(c.init(&[]), OK);
@@ -458,9 +476,29 @@ fn the_fmu_pair_is_the_closed_loop_bit_for_bit() {
     for ((t, s), r) in samples.iter().zip(&reference.samples) {
         assert_eq!(t.to_bits(), r.t.to_bits());
         let want = [r.x[PHI], r.trw_applied, r.trw_demand, r.tau];
-        assert_eq!(bits(&[s.clone()]), bits(&[want.to_vec()]), "at t = {t}");
+        assert_eq!(
+            bits(&[s.clone()]),
+            bits(&[want.to_vec()]),
+            "at t = {t}: {s:?} against {want:?}"
+        );
     }
     assert!(!p.get_bool("fallen"));
+}
+
+#[test]
+fn the_fmu_pair_is_the_closed_loop_bit_for_bit() {
+    fmu_pair_equals_closed_loop(Scenario::reference(), ModelKind::S3);
+}
+
+/// A controller that believes the road grips 10 % more than it does (its
+/// believed turn is then not the plant's: reading `period` before the inputs
+/// are set once computed the first command from the believed turn's state, the
+/// inputs' start values, and the loops parted at 5.01 s).
+#[test]
+fn the_fmu_pair_is_the_closed_loop_with_a_belief() {
+    let mut scn = Scenario::reference();
+    scn.controller = Some(toml::from_str("params = \"bonci2017\"\nroad_friction = 1.1\n").unwrap());
+    fmu_pair_equals_closed_loop(scn, ModelKind::S);
 }
 
 #[test]
