@@ -546,3 +546,105 @@ y = "brake.peak"
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn fmu_writes_the_three_archives_and_refuses_bad_requests() {
+    let dir = std::env::temp_dir().join(format!("motodyn-cli-fmu-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = |n: &str| dir.join(n).display().to_string();
+    let (ok, so, se) = motodyn(&["fmu", "--model", "s3", "--out", &out("motodyn_s3.fmu")]);
+    assert!(ok, "{se}");
+    assert!(so.contains("Plant FMU `motodyn_s3`"), "{so}");
+    let (ok, so, se) = motodyn(&[
+        "fmu",
+        "--model",
+        "s",
+        "--scenario",
+        "scenarios/lowside.toml",
+        "--out",
+        &out("lowside_s.fmu"),
+    ]);
+    assert!(ok, "{se}");
+    assert!(so.contains("Scenario FMU"), "{so}");
+    let (ok, so, se) = motodyn(&[
+        "fmu",
+        "--controller",
+        "scenarios/mpc.toml",
+        "--kind",
+        "lqr",
+        "--out",
+        &out("lqr.fmu"),
+    ]);
+    assert!(ok, "{se}");
+    assert!(so.contains("Controller FMU"), "{so}");
+    // An archive is a zip with the description, the binary under its
+    // identifier and the resources.
+    let bytes = std::fs::read(dir.join("lowside_s.fmu")).unwrap();
+    assert_eq!(&bytes[..2], b"PK");
+    let text = String::from_utf8_lossy(&bytes);
+    for name in [
+        "modelDescription.xml",
+        "binaries/linux64/lowside_s.so",
+        "resources/scenario.toml",
+        "resources/motodyn-fmu.toml",
+    ] {
+        assert!(text.contains(name), "{name} not in the archive");
+    }
+    for (args, want) in [
+        (vec!["fmu", "--out", &out("x.zip")], "must end in .fmu"),
+        (vec!["fmu", "--out", &out("1bad.fmu")], "C identifier"),
+        (
+            vec!["fmu", "--model", "s1", "--out", &out("m.fmu")],
+            "s or s3",
+        ),
+        (
+            vec!["fmu", "--kind", "lqr", "--out", &out("m.fmu")],
+            "--kind needs --controller",
+        ),
+        (
+            vec![
+                "fmu",
+                "--controller",
+                "scenarios/mpc-ekf.toml",
+                "--out",
+                &out("m.fmu"),
+            ],
+            "[estimator] is not run inside",
+        ),
+        (
+            vec![
+                "fmu",
+                "--scenario",
+                "scenarios/lowside-sensors.toml",
+                "--out",
+                &out("m.fmu"),
+            ],
+            "[sensors] are not simulated",
+        ),
+        (
+            vec![
+                "fmu",
+                "--scenario",
+                "scenarios/missing.toml",
+                "--out",
+                &out("m.fmu"),
+            ],
+            "missing.toml",
+        ),
+        (
+            vec![
+                "fmu",
+                "--lib",
+                "/nonexistent/lib.so",
+                "--out",
+                &out("m.fmu"),
+            ],
+            "no such file",
+        ),
+    ] {
+        let (ok, _, se) = motodyn(&args);
+        assert!(!ok, "{args:?} succeeded");
+        assert!(se.contains(want), "{args:?}: {se}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -894,3 +894,72 @@ model_exchange_only! {
     fmi2GetContinuousStates(x: *mut fmi2Real, nx: usize);
     fmi2GetNominalsOfContinuousStates(x_nominal: *mut fmi2Real, nx: usize);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::package::{Request, contents, stage};
+    use motodyn_model::ModelKind;
+    use std::sync::Mutex;
+
+    type Log = Mutex<Vec<(c_int, String)>>;
+    type HostLogger =
+        unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char);
+
+    unsafe extern "C" fn logger(
+        env: *mut c_void,
+        _name: *const c_char,
+        status: c_int,
+        _category: *const c_char,
+        message: *const c_char,
+    ) {
+        let log = unsafe { &*env.cast::<Log>() };
+        let text = unsafe { CStr::from_ptr(message) }
+            .to_string_lossy()
+            .into_owned();
+        log.lock().unwrap().push((status, text));
+    }
+
+    /// A panic inside an entry point is `fmi2Fatal` with its message logged,
+    /// and the instance answers `fmi2Fatal` from then on.
+    #[test]
+    fn a_panic_is_fatal_with_its_message_and_stays_fatal() {
+        let req = Request {
+            identifier: "panics".into(),
+            model: ModelKind::S,
+            scenario: None,
+            controller: None,
+            choice: crate::ControllerChoice::Mpc,
+            params: None,
+            files: Vec::new(),
+        };
+        let c = contents(req).unwrap();
+        let dir = std::env::temp_dir().join(format!("motodyn-fmu-panic-{}", std::process::id()));
+        stage(&c, &dir).unwrap();
+        let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
+        let f: HostLogger = logger;
+        let comp = Box::new(Component {
+            inst: Instance::new("panics", &c.config.guid, &dir).unwrap(),
+            // SAFETY: a fixed-argument logger called without variadic arguments.
+            logger: Some(unsafe { std::mem::transmute::<HostLogger, fmi2CallbackLogger>(f) }),
+            env: std::ptr::from_ref(&*log).cast_mut().cast(),
+            logging_on: false,
+            name: c"panics".to_owned(),
+            strings: Vec::new(),
+            fatal: false,
+        });
+        let p: fmi2Component = Box::into_raw(comp).cast();
+        let st = unsafe { with(p, "fmi2DoStep", |_| panic!("an index out of range")) };
+        assert_eq!(st, FATAL);
+        let last = log.lock().unwrap().last().cloned().unwrap();
+        assert_eq!(last.0, FATAL);
+        assert!(
+            last.1.contains("fmi2DoStep") && last.1.contains("an index out of range"),
+            "{}",
+            last.1
+        );
+        assert_eq!(unsafe { fmi2EnterInitializationMode(p) }, FATAL);
+        unsafe { fmi2FreeInstance(p) };
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -252,9 +252,9 @@ pub struct ControllerFmu {
 /// What an instance runs.
 pub enum Body {
     /// Free plant.
-    Plant(PlantFmu),
+    Plant(Box<PlantFmu>),
     /// Scenario plant.
-    Scenario(ScenarioFmu),
+    Scenario(Box<ScenarioFmu>),
     /// Controller.
     Controller(Box<ControllerFmu>),
 }
@@ -355,7 +355,7 @@ impl Instance {
                         *slot = v;
                     }
                 }
-                let body = Body::Plant(PlantFmu {
+                let body = Body::Plant(Box::new(PlantFmu {
                     kind,
                     reals,
                     start_turn: false,
@@ -368,7 +368,7 @@ impl Instance {
                         u: [0.0; 2],
                         fallen: false,
                     },
-                });
+                }));
                 (body, vars)
             }
             FmuKind::Scenario => {
@@ -379,7 +379,7 @@ impl Instance {
                 let scenario = load_scenario(resources, file)?;
                 let (rtol, atol) = (scenario.run.rtol, scenario.run.atol);
                 let vars = variables(FmuKind::Scenario, (rtol, atol), None, "");
-                let body = Body::Scenario(ScenarioFmu {
+                let body = Body::Scenario(Box::new(ScenarioFmu {
                     scenario,
                     kind,
                     rtol,
@@ -400,7 +400,7 @@ impl Instance {
                         held: (None, 0.0),
                         fallen: false,
                     },
-                });
+                }));
                 (body, vars)
             }
             FmuKind::Controller => {
@@ -1203,7 +1203,7 @@ impl Saved {
         let bad = || {
             Fail::error("the serialized FMU state is not one of this FMU (wrong header or size)")
         };
-        if b.len() < 9 || &b[..8] != Self::MAGIC || (b.len() - 9) % 8 != 0 {
+        if b.len() < 9 || &b[..8] != Self::MAGIC || !(b.len() - 9).is_multiple_of(8) {
             return Err(bad());
         }
         let w: Vec<u64> = b[9..]

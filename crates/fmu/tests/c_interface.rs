@@ -27,6 +27,8 @@ const DISCARD: c_int = 2;
 const ERROR: c_int = 3;
 
 type Log = Mutex<Vec<(c_int, String)>>;
+type HostLogger =
+    unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char);
 
 /// The host's logger. FMI declares it variadic; the FMU passes no variadic
 /// arguments (the message is the format, `%` doubled), so a fixed-argument
@@ -47,11 +49,10 @@ unsafe extern "C" fn logger(
 }
 
 fn callbacks(log: &Log) -> fmi2CallbackFunctions {
-    let f: unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char) =
-        logger;
+    let f: HostLogger = logger;
     fmi2CallbackFunctions {
         // SAFETY: see `logger`.
-        logger: Some(unsafe { std::mem::transmute::<_, fmi2CallbackLogger>(f) }),
+        logger: Some(unsafe { std::mem::transmute::<HostLogger, fmi2CallbackLogger>(f) }),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,
@@ -275,7 +276,7 @@ fn the_plant_steps_with_the_project_integrator_bit_for_bit() {
         x = *tr.x.last().unwrap();
         pose = *tr.pose.last().unwrap();
         let mine: Vec<f64> = x.iter().copied().chain(pose).collect();
-        assert_eq!(bits(&[mine]), bits(&[row.clone()]));
+        assert_eq!(bits(&[mine]), bits(std::slice::from_ref(row)));
     }
     // The signals are the model's at the state and input.
     let sig = f.get(&["lambda_r", "alpha_eq_f"]);
@@ -313,6 +314,10 @@ fn two_instances_stepped_alternately_equal_each_alone() {
     assert_eq!(bits(&a1), bits(&b1));
     assert_eq!(bits(&a2), bits(&b2));
     assert_ne!(bits(&b1), bits(&b2));
+    // fmi2Reset: back to the start values; the same run again.
+    assert_eq!(unsafe { fmi2Reset(f1.c) }, OK);
+    assert_eq!(f1.init(&[("start_roll", 0.05)]), OK);
+    assert_eq!(bits(&run_plant(&f1, 120, 0.01, u1)), bits(&a1));
 }
 
 #[test]
@@ -477,7 +482,7 @@ fn fmu_pair_equals_closed_loop(scn: Scenario, model: ModelKind) {
         assert_eq!(t.to_bits(), r.t.to_bits());
         let want = [r.x[PHI], r.trw_applied, r.trw_demand, r.tau];
         assert_eq!(
-            bits(&[s.clone()]),
+            bits(std::slice::from_ref(s)),
             bits(&[want.to_vec()]),
             "at t = {t}: {s:?} against {want:?}"
         );
