@@ -625,11 +625,11 @@ fn fmu_writes_the_three_archives_and_refuses_bad_requests() {
             vec![
                 "fmu",
                 "--scenario",
-                "scenarios/missing.toml",
+                "no/such/scenario.toml",
                 "--out",
                 &out("m.fmu"),
             ],
-            "missing.toml",
+            "cannot read scenario file no/such/scenario.toml",
         ),
         (
             vec![
