@@ -913,11 +913,18 @@ impl Instance {
                 self.time()
             )));
         }
+        // The host's time, if it is the instance's to a thousandth of a step
+        // (a host that counts k h rather than adding h drifts by rounding).
         let now = self.time();
-        if !(t.is_finite() && (t - now).abs() <= 1e-9 * h.max(now.abs() * 1e-3).max(1e-12)) {
+        if !(t.is_finite() && (t - now).abs() <= 1e-3 * h) {
             return Err(Fail::error(format!(
                 "communication point {t} is not the FMU's time {now} (restore a saved FMU state to go back)"
             )));
+        }
+        match &mut self.body {
+            Body::Plant(p) => p.st.t = t,
+            Body::Scenario(s) => s.st.t = t,
+            Body::Controller(c) => c.t = t,
         }
         match &mut self.body {
             Body::Plant(p) => p.step(h),

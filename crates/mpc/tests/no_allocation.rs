@@ -1,6 +1,8 @@
 //! After setup, a control step allocates nothing of its own: the only heap
 //! allocations left are inside Clarabel's `solve` (its timers), the same number as a
-//! bare re-solve of any QP. Counted with a global allocator in this test binary.
+//! bare re-solve of any QP. Counted with a global allocator in this test binary,
+//! per thread: the test harness's own threads allocate too (a count of all
+//! threads once read 5 against 1 in a clean CI run).
 
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
@@ -11,14 +13,23 @@ use motodyn_mpc::qp::{MpcQp, QpData, QpForm, QpShape, SoftRow};
 use motodyn_mpc::settings::MpcSettings;
 use nalgebra::{DMatrix, DVector};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    /// This thread's allocations (const-initialized, no destructor: touching
+    /// it never allocates).
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.try_with(Cell::get).unwrap_or(0)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -30,9 +41,9 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn count(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     f();
-    ALLOCATIONS.load(Ordering::Relaxed) - before
+    allocations() - before
 }
 
 /// Allocations of a bare re-solve: a small QP through the same path.
