@@ -278,12 +278,7 @@ fn parse_state(text: &str, kind: ModelKind, p: &Params) -> Result<Vec<f64>> {
             x[0] = phi;
             return Ok(x);
         }
-        let mut x = vec![0.0; NX];
-        x[state::PHI] = phi;
-        x[state::X1] = v;
-        x[state::THRD] = v / p.geometry.rr;
-        x[state::THFD] = v / p.geometry.rf;
-        return Ok(x);
+        return Ok(state::straight_running(p, v, phi).iter().copied().collect());
     }
     parse_vec("state", text)
 }

@@ -86,11 +86,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     let m = S::new(Params::default()).unwrap();
-    let mut x0 = SVector::<f64, NX>::zeros();
-    x0[PHI] = roll;
-    x0[X1] = 30.0;
-    x0[THRD] = 30.0 / m.params().geometry.rr;
-    x0[THFD] = 30.0 / m.params().geometry.rf;
+    let x0 = straight_running(m.params(), 30.0, roll);
     let settings = Settings {
         integrator: Integrator::Dopri5 {
             rtol: 1e-8,

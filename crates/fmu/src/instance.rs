@@ -8,7 +8,7 @@ use crate::vars::{Causality, Param, Slot, Start, Ty, Var, variables};
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, InputLaw, Integrator, Outcome, Settings, simulate};
-use motodyn_model::state::{NU, NX, PHI, THFD, THRD, X1};
+use motodyn_model::state::{NU, NX, straight_running};
 use motodyn_model::{Bike, Model, ModelKind, Params, S, S3};
 use motodyn_mpc::builtin::ControllerKind;
 use motodyn_mpc::closed_loop::{Clamps, PlantLaw, enforce, nominal_trim};
@@ -148,6 +148,54 @@ fn step_settings(
         max_steps,
         min_step,
         ..Settings::default()
+    }
+}
+
+/// The end of one communication step.
+struct StepEnd {
+    x: SVector<f64, NX>,
+    pose: [f64; 3],
+    /// The input law's internal states.
+    z: Vec<f64>,
+    /// Integrator steps (accepted and rejected).
+    steps: usize,
+    /// The fall's time within the step.
+    fell: Option<f64>,
+}
+
+/// One communication step of the plant from `(x, pose)` at `t0` under `law`.
+fn integrate<L: InputLaw<NX, NU>>(
+    model: &Plant13,
+    (x, pose): (&SVector<f64, NX>, [f64; 3]),
+    law: &L,
+    settings: &Settings,
+    t0: f64,
+) -> R<StepEnd> {
+    let tr = on_plant!(model, m => simulate(m, x, pose, law, settings))
+        .map_err(|e| Fail::error(format!("the step from t = {t0} s: {}", e.later_by(t0))))?;
+    let (Some(x), Some(pose), Some(z)) = (tr.x.last(), tr.pose.last(), tr.internal.last()) else {
+        return Err(Fail::error("the integrator returned no state"));
+    };
+    let fell = match tr.outcome {
+        Outcome::Fell { t } => Some(t),
+        _ => None,
+    };
+    Ok(StepEnd {
+        x: *x,
+        pose: *pose,
+        z: z.clone(),
+        steps: tr.stats.accepted + tr.stats.rejected,
+        fell,
+    })
+}
+
+/// The step's `fmi2Discard`: the bike fell at `t`.
+fn fell_at(t: f64) -> Fail {
+    Fail {
+        status: Status::Discard,
+        message: format!(
+            "the bike fell (|phi| reached the fall angle) at t = {t} s; the step ends there (fmi2LastSuccessfulTime)"
+        ),
     }
 }
 
@@ -554,13 +602,7 @@ impl Instance {
                 let x = if p.start_turn {
                     model.turn(v, phi)?.x
                 } else {
-                    let g = &model.params().geometry;
-                    let mut x = SVector::<f64, NX>::zeros();
-                    x[PHI] = phi;
-                    x[X1] = v;
-                    x[THRD] = v / g.rr;
-                    x[THFD] = v / g.rf;
-                    x
+                    straight_running(model.params(), v, phi)
                 };
                 p.st.x = x;
                 p.st.t = t0;
@@ -981,23 +1023,13 @@ impl PlantFmu {
         let settings = step_settings(rtol, atol, h_max, h, fall, 500_000, 1e-9);
         let u = ConstantInput(SVector::<f64, NU>::from(self.st.u));
         let t0 = self.st.t;
-        let tr = on_plant!(model, m => simulate(m, &self.st.x, self.st.pose, &u, &settings))
-            .map_err(|e| Fail::error(format!("the step from t = {t0} s: {}", e.later_by(t0))))?;
-        let (Some(x), Some(pose)) = (tr.x.last(), tr.pose.last()) else {
-            return Err(Fail::error("the integrator returned no state"));
-        };
-        self.st.x = *x;
-        self.st.pose = *pose;
-        if let Outcome::Fell { t: tf } = tr.outcome {
+        let end = integrate(model, (&self.st.x, self.st.pose), &u, &settings, t0)?;
+        self.st.x = end.x;
+        self.st.pose = end.pose;
+        if let Some(tf) = end.fell {
             self.st.t = t0 + tf;
             self.st.fallen = true;
-            return Err(Fail {
-                status: Status::Discard,
-                message: format!(
-                    "the bike fell (|phi| reached fall_angle) at t = {} s; the step ends there (fmi2LastSuccessfulTime)",
-                    self.st.t
-                ),
-            });
+            return Err(fell_at(self.st.t));
         }
         self.st.t = t0 + h;
         Ok(())
@@ -1060,32 +1092,21 @@ impl ScenarioFmu {
             run.min_step,
         );
         let t0 = self.st.t;
-        let tr = on_plant!(model, m => simulate(m, &self.st.x, self.st.pose, &law, &settings))
-            .map_err(|e| Fail::error(format!("the step from t = {t0} s: {}", e.later_by(t0))))?;
-        let (Some(x), Some(pose), Some(z)) = (tr.x.last(), tr.pose.last(), tr.internal.last())
-        else {
-            return Err(Fail::error("the integrator returned no state"));
-        };
-        self.st.steps_used += tr.stats.accepted + tr.stats.rejected;
+        let end = integrate(model, (&self.st.x, self.st.pose), &law, &settings, t0)?;
+        self.st.steps_used += end.steps;
         self.st.clamps = clamps;
         self.st.tau_prev = law.tau_add;
         self.st.held = (law.trw_cmd, law.tau_add);
         self.st.last_h = h;
-        self.st.x = *x;
-        self.st.pose = *pose;
-        self.st.z = z[0];
-        if let Outcome::Fell { t: tf } = tr.outcome {
-            self.st.t = t0 + tf;
+        self.st.x = end.x;
+        self.st.pose = end.pose;
+        self.st.z = end.z[0];
+        if let Some(tf) = end.fell {
             // The outputs from now are those of the command held over this
             // step, at the fall (the closed loop's last sample).
+            self.st.t = t0 + tf;
             self.st.fallen = true;
-            return Err(Fail {
-                status: Status::Discard,
-                message: format!(
-                    "the bike fell (|phi| reached the scenario's fall angle) at t = {} s; the step ends there (fmi2LastSuccessfulTime)",
-                    self.st.t
-                ),
-            });
+            return Err(fell_at(self.st.t));
         }
         self.st.t = t0 + h;
         Ok(())

@@ -254,11 +254,7 @@ fn the_plant_steps_with_the_project_integrator_bit_for_bit() {
     let fmu = run_plant(&f, 100, 0.01, |_| [0.0, -50.0]);
     // The same: simulate over each communication step from the last state.
     let m = S::new(Params::default()).unwrap();
-    let mut x = SVector::<f64, NX>::zeros();
-    x[PHI] = 0.02;
-    x[X1] = 30.0;
-    x[THRD] = 30.0 / m.params().geometry.rr;
-    x[THFD] = 30.0 / m.params().geometry.rf;
+    let mut x = straight_running(m.params(), 30.0, 0.02);
     let mut pose = [0.0; 3];
     let settings = Settings {
         integrator: Integrator::Dopri5 {

@@ -6,6 +6,18 @@
 
 /// Number of states of S, S3, S2.
 pub const NX: usize = 13;
+
+/// Straight running at `speed` (m/s) with roll `phi` (rad) and the wheels
+/// rolling (`thrd = speed / rr`, `thfd = speed / rf`), everything else zero:
+/// `motodyn simulate --state straight:V:PHI`, the plant FMU's initial state.
+pub fn straight_running(p: &crate::Params, speed: f64, phi: f64) -> nalgebra::SVector<f64, NX> {
+    let mut x = nalgebra::SVector::<f64, NX>::zeros();
+    x[PHI] = phi;
+    x[X1] = speed;
+    x[THRD] = speed / p.geometry.rr;
+    x[THFD] = speed / p.geometry.rf;
+    x
+}
 /// Number of inputs of S, S3, S2.
 pub const NU: usize = 2;
 /// Number of states of S1.
