@@ -179,12 +179,15 @@ def test_the_plant_fmu_follows_a_piecewise_input_table(fmus):
         for n in STATES:
             ref[n] += list(s[n] if k == 0 else s[n][1:])
         state = [s[n][-1] for n in STATES]
+    worst = 0.0
     for n in STATES:
         ref_n = np.array(ref[n])
         assert len(ref_n) == len(r)
         scale = TOL + TOL * np.abs(ref_n).max()
         ratio = np.abs(r[n] - ref_n).max() / scale
+        worst = max(worst, ratio)
         assert ratio < 10, f"{n}: {ratio:.2f} x the tolerance"
+    print(f"largest difference: {worst:.2f} x (atol + rtol max|value|)")
 
 
 def test_the_fmu_closed_loop_is_motodyn_mpc_with_a_belief(tmp_path):
