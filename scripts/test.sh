@@ -6,10 +6,9 @@
 # distributed, maturin, scipy, matplotlib and fmpy.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# (It also builds what the FMU tests, python/tests/test_fmu.py, run:
+# target/release/motodyn and the FMU binary, target/release/deps/libmotodyn_fmu.so.)
 cargo test --workspace --release
-# The FMU tests (python/tests/test_fmu.py) run `target/release/motodyn fmu`,
-# which packs target/release/libmotodyn_fmu.so.
-cargo build --release -p motodyn -p motodyn-fmu
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi

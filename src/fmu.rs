@@ -53,8 +53,8 @@ pub struct FmuWritten {
     pub bytes: u64,
 }
 
-/// The shared library of `crates/fmu`, beside the running executable (or in
-/// its `deps/`), or `MOTODYN_FMU_LIB`.
+/// The shared library of `crates/fmu`: `--lib`, `MOTODYN_FMU_LIB`, or the
+/// newer of the one beside the running executable and the one in its `deps/`.
 ///
 /// # Errors
 /// Not found: the message says how to build it.
@@ -73,15 +73,23 @@ pub fn find_library(given: Option<&Path>) -> Result<PathBuf> {
         bail!("MOTODYN_FMU_LIB={}: no such file", p.display());
     }
     let exe = std::env::current_exe().context("the running executable's path")?;
+    // Beside the executable (`cargo build`) or in its deps/ (`cargo test`
+    // builds it there only): the newer, so that an edit is never packed stale.
     let mut tried = Vec::new();
+    let mut found: Option<(std::time::SystemTime, PathBuf)> = None;
     for dir in exe.ancestors().skip(1).take(2) {
         for sub in ["", "deps"] {
             let p = dir.join(sub).join("libmotodyn_fmu.so");
-            if p.is_file() {
-                return Ok(p);
+            if let Ok(m) = std::fs::metadata(&p).and_then(|m| m.modified())
+                && found.as_ref().is_none_or(|(t, _)| m > *t)
+            {
+                found = Some((m, p.clone()));
             }
             tried.push(p.display().to_string());
         }
+    }
+    if let Some((_, p)) = found {
+        return Ok(p);
     }
     bail!(
         "the FMU binary libmotodyn_fmu.so was not found (tried {}): build it with \
