@@ -221,6 +221,22 @@ def test_the_fmu_closed_loop_is_motodyn_mpc(fmus, tmp_path, model):
     assert not r["fallen"]
     assert abs(r["brake_impulse_ratio"] - want["brake_impulse_ratio"]) <= 1e-6
     assert r["clamps"] == want["clamps"]
+    # The rider alone (no controller: the demand passes) falls when and as
+    # `motodyn mpc`'s rider row does: the fall through fmi2Discard.
+    rider = runs[0]
+    assert rider["controller"] == "rider" and rider["fall_time_s"] is not None
+    s = slave(fmus[f"lowside_{model}"])
+    start(s)
+    t = 0.0
+    with pytest.raises(FMICallException) as e:
+        while t < 10.0:
+            s.doStep(t, 0.01)
+            t += 0.01
+    assert e.value.status == DISCARD
+    assert abs(s.getRealStatus(2) - rider["fall_time_s"]) <= 1e-9
+    assert s.getBoolean([s.vr["fallen"]]) == [True]
+    s.terminate()
+    s.freeInstance()
     if model == "s3":
         lqr = next(x for x in runs if x["controller"] == "lqr")
         r = cosim.cosim(str(fmus["lowside_s3"]), str(fmus["lqr_s3"]))
