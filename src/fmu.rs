@@ -149,9 +149,9 @@ pub fn write(req: &FmuRequest) -> Result<FmuWritten> {
     let id = identifier_of(&req.out)?;
     let lib = find_library(req.lib.as_deref())?;
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    // A controller without a scenario gets the reference (`package::contents`).
     let scenario = match &req.scenario {
         Some(p) => Some(pack_scenario(p, &mut files)?),
-        None if req.controller.is_some() => Some(Scenario::reference()),
         None => None,
     };
     let controller = match &req.controller {

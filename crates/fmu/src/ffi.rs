@@ -16,7 +16,7 @@
 
 #![allow(non_snake_case, non_camel_case_types, clippy::missing_safety_doc)]
 
-use crate::instance::{Fail, Instance, Phase, R, Saved, Status};
+use crate::instance::{Fail, Instance, R, Saved, Status};
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
@@ -84,7 +84,7 @@ pub const LOG_CATEGORIES: [(&str, &str); 3] = [
 
 /// One instance behind `fmi2Component`.
 pub struct Component {
-    /// The instance (`None` only while being replaced).
+    /// The instance.
     pub inst: Instance,
     logger: Option<fmi2CallbackLogger>,
     env: fmi2ComponentEnvironment,
@@ -841,9 +841,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
             if value.is_null() {
                 return Err(Fail::error("value is a null pointer"));
             }
-            let fallen = matches!(comp.inst.phase, Phase::Stepping | Phase::Terminated)
-                && comp.inst.fallen();
-            *value = c_int::from(fallen);
+            *value = c_int::from(comp.inst.fallen());
             Ok(())
         })
     }

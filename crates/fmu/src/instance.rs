@@ -189,14 +189,22 @@ fn integrate<L: InputLaw<NX, NU>>(
     })
 }
 
-/// The step's `fmi2Discard`: the bike fell at `t`.
-fn fell_at(t: f64) -> Fail {
-    Fail {
+/// The time after a step from `t0` over `h`: its end, or the fall's time
+/// with `fallen` set and the step's `fmi2Discard`.
+fn end_step((t, fallen): (&mut f64, &mut bool), t0: f64, h: f64, fell: Option<f64>) -> R<()> {
+    let Some(tf) = fell else {
+        *t = t0 + h;
+        return Ok(());
+    };
+    *t = t0 + tf;
+    *fallen = true;
+    Err(Fail {
         status: Status::Discard,
         message: format!(
-            "the bike fell (|phi| reached the fall angle) at t = {t} s; the step ends there (fmi2LastSuccessfulTime)"
+            "the bike fell (|phi| reached the fall angle) at t = {} s; the step ends there (fmi2LastSuccessfulTime)",
+            *t
         ),
-    }
+    })
 }
 
 /// Everything of the free plant that changes as it runs (the FMU state).
@@ -218,7 +226,7 @@ pub struct PlantState {
 #[derive(Debug, Clone)]
 pub struct PlantFmu {
     kind: ModelKind,
-    reals: [f64; 7],
+    reals: [f64; 6],
     start_turn: bool,
     params_file: String,
     model: Option<Plant13>,
@@ -226,14 +234,13 @@ pub struct PlantFmu {
     pub st: PlantState,
 }
 
-const PLANT_REALS: [Param; 7] = [
+const PLANT_REALS: [Param; 6] = [
     Param::StartSpeed,
     Param::StartRoll,
     Param::Rtol,
     Param::Atol,
     Param::HMax,
     Param::FallAngle,
-    Param::Period,
 ];
 
 /// Everything of the scenario plant that changes as it runs (the FMU state).
@@ -369,6 +376,58 @@ fn load_scenario(dir: &Path, file: &str) -> R<Scenario> {
         .map_err(|e| Fail::error(e.to_string()))
 }
 
+/// The variable `vr` of `vars`, of type `ty`.
+fn var_of<'a>(vars: &'a [Var], identifier: &str, vr: u32, ty: Ty) -> R<&'a Var> {
+    match vars.get(vr as usize) {
+        Some(v) if v.ty == ty => Ok(v),
+        Some(v) => Err(Fail::error(format!(
+            "value reference {vr} is `{}`, a {} variable, not a {}",
+            v.name,
+            v.ty.xml(),
+            ty.xml()
+        ))),
+        None => Err(Fail::error(format!(
+            "value reference {vr} is not a variable of {identifier} (it has 0..{})",
+            vars.len().saturating_sub(1)
+        ))),
+    }
+}
+
+/// `v` may be set in `phase`.
+fn check_settable(phase: Phase, v: &Var) -> R<()> {
+    match v.causality {
+        Causality::Input => Ok(()),
+        Causality::Parameter if matches!(phase, Phase::Instantiated | Phase::Initialization) => {
+            Ok(())
+        }
+        Causality::Parameter => Err(Fail::error(format!(
+            "parameter `{}` is fixed: set it before fmi2ExitInitializationMode",
+            v.name
+        ))),
+        _ => Err(Fail::error(format!(
+            "`{}` is an {}: it cannot be set",
+            v.name,
+            v.causality.xml()
+        ))),
+    }
+}
+
+/// `v`'s value is known in `phase` (outputs and calculated parameters after
+/// initialization).
+fn require_values(phase: Phase, v: &Var) -> R<()> {
+    let is_output = matches!(
+        v.causality,
+        Causality::Output | Causality::CalculatedParameter
+    );
+    if is_output && matches!(phase, Phase::Instantiated | Phase::Initialization) {
+        return Err(Fail::error(format!(
+            "`{}` is known after fmi2ExitInitializationMode",
+            v.name
+        )));
+    }
+    Ok(())
+}
+
 impl Instance {
     /// Read the configuration in `resources`, check the GUID, and make the
     /// instance with every variable at its start value.
@@ -393,7 +452,7 @@ impl Instance {
                     .clone()
                     .unwrap_or_else(|| "bonci2017.toml".into());
                 let vars = variables(FmuKind::Plant, (0.0, 0.0), None, &params_file);
-                let mut reals = [0.0; 7];
+                let mut reals = [0.0; 6];
                 for (slot, p) in reals.iter_mut().zip(PLANT_REALS) {
                     if let Some(Start::Real(v)) = vars
                         .iter()
@@ -501,41 +560,7 @@ impl Instance {
     }
 
     fn var(&self, vr: u32, ty: Ty) -> R<&Var> {
-        let n = self.vars.len();
-        match self.vars.get(vr as usize) {
-            Some(v) if v.ty == ty => Ok(v),
-            Some(v) => Err(Fail::error(format!(
-                "value reference {vr} is `{}`, a {} variable, not a {}",
-                v.name,
-                v.ty.xml(),
-                ty.xml()
-            ))),
-            None => Err(Fail::error(format!(
-                "value reference {vr} is not a variable of {} (it has 0..{})",
-                self.config.model_identifier,
-                n.saturating_sub(1)
-            ))),
-        }
-    }
-
-    fn check_settable(&self, v: &Var) -> R<()> {
-        match v.causality {
-            Causality::Input => Ok(()),
-            Causality::Parameter
-                if matches!(self.phase, Phase::Instantiated | Phase::Initialization) =>
-            {
-                Ok(())
-            }
-            Causality::Parameter => Err(Fail::error(format!(
-                "parameter `{}` is fixed: set it before fmi2ExitInitializationMode",
-                v.name
-            ))),
-            _ => Err(Fail::error(format!(
-                "`{}` is an {}: it cannot be set",
-                v.name,
-                v.causality.xml()
-            ))),
-        }
+        var_of(&self.vars, &self.config.model_identifier, vr, ty)
     }
 
     /// `fmi2SetupExperiment`: the start time.
@@ -585,7 +610,7 @@ impl Instance {
                     &self.resources.join(&p.params_file).display().to_string(),
                 )
                 .map_err(|e| Fail::error(e.to_string()))?;
-                let [v, phi, rtol, atol, h_max, fall, _] = p.reals;
+                let [v, phi, rtol, atol, h_max, fall] = p.reals;
                 for (name, value) in [
                     ("rtol", rtol),
                     ("atol", atol),
@@ -694,8 +719,15 @@ impl Instance {
 
     /// Set a Real.
     pub fn set_real(&mut self, vr: u32, value: f64) -> R<()> {
-        let v = self.var(vr, Ty::Real)?.clone();
-        self.check_settable(&v)?;
+        let Self {
+            vars,
+            config,
+            body,
+            phase,
+            ..
+        } = self;
+        let v = var_of(vars, &config.model_identifier, vr, Ty::Real)?;
+        check_settable(*phase, v)?;
         if !value.is_finite() {
             return Err(Fail::error(format!(
                 "`{}` = {value}: not a finite number (value not set)",
@@ -710,7 +742,7 @@ impl Instance {
                 v.name
             )));
         }
-        match (&mut self.body, v.slot) {
+        match (body, v.slot) {
             (Body::Plant(p), Slot::Input(i)) => p.st.u[i] = value,
             (Body::Plant(p), Slot::Param(q)) => {
                 let i = PLANT_REALS
@@ -733,16 +765,23 @@ impl Instance {
 
     /// Set an Integer (there are no Integer inputs or parameters).
     pub fn set_integer(&mut self, vr: u32, _value: i32) -> R<()> {
-        let v = self.var(vr, Ty::Integer)?.clone();
-        self.check_settable(&v)?;
+        let v = self.var(vr, Ty::Integer)?;
+        check_settable(self.phase, v)?;
         Err(Fail::error(format!("`{}` cannot be set", v.name)))
     }
 
     /// Set a Boolean.
     pub fn set_boolean(&mut self, vr: u32, value: bool) -> R<()> {
-        let v = self.var(vr, Ty::Boolean)?.clone();
-        self.check_settable(&v)?;
-        match (&mut self.body, v.slot) {
+        let Self {
+            vars,
+            config,
+            body,
+            phase,
+            ..
+        } = self;
+        let v = var_of(vars, &config.model_identifier, vr, Ty::Boolean)?;
+        check_settable(*phase, v)?;
+        match (body, v.slot) {
             (Body::Plant(p), Slot::Param(Param::StartTurn)) => p.start_turn = value,
             (Body::Scenario(s), Slot::BoolInput(0)) => s.st.active = value,
             _ => return Err(Fail::error(format!("`{}` cannot be set", v.name))),
@@ -752,9 +791,16 @@ impl Instance {
 
     /// Set a String.
     pub fn set_string(&mut self, vr: u32, value: &str) -> R<()> {
-        let v = self.var(vr, Ty::String)?.clone();
-        self.check_settable(&v)?;
-        match (&mut self.body, v.slot) {
+        let Self {
+            vars,
+            config,
+            body,
+            phase,
+            ..
+        } = self;
+        let v = var_of(vars, &config.model_identifier, vr, Ty::String)?;
+        check_settable(*phase, v)?;
+        match (body, v.slot) {
             (Body::Plant(p), Slot::Param(Param::ParamsFile)) => {
                 if value.is_empty() || value.contains("..") || value.starts_with('/') {
                     return Err(Fail::error(format!(
@@ -768,53 +814,46 @@ impl Instance {
         Ok(())
     }
 
-    fn require_values(&self, v: &Var) -> R<()> {
-        let is_output = matches!(
-            v.causality,
-            Causality::Output | Causality::CalculatedParameter
-        );
-        if is_output && matches!(self.phase, Phase::Instantiated | Phase::Initialization) {
-            return Err(Fail::error(format!(
-                "`{}` is known after fmi2ExitInitializationMode",
-                v.name
-            )));
+    /// Check the value references `vrs` of type `ty` before a get: each
+    /// known in this phase; a controller's command computed if an output is
+    /// read at a sample instant (not a parameter: `period` is read before the
+    /// inputs are set). Whether a signal or an applied input is among them.
+    fn before_get(&mut self, vrs: &[u32], ty: Ty) -> R<bool> {
+        let (mut output, mut derived) = (false, false);
+        for &vr in vrs {
+            let v = self.var(vr, ty)?;
+            require_values(self.phase, v)?;
+            output |= v.causality == Causality::Output;
+            derived |= matches!(v.slot, Slot::Signal(_) | Slot::Applied(_));
         }
-        Ok(())
+        if let Body::Controller(c) = &mut self.body
+            && output
+        {
+            c.sample_if_due()?;
+        }
+        Ok(derived)
     }
 
     /// Get Reals.
     pub fn get_reals(&mut self, vrs: &[u32], out: &mut [f64]) -> R<()> {
-        let vars: Vec<Var> = vrs
-            .iter()
-            .map(|&vr| self.var(vr, Ty::Real).cloned())
-            .collect::<R<_>>()?;
-        for v in &vars {
-            self.require_values(v)?;
-        }
-        // Reading an output at a sample instant computes the command (not
-        // reading a parameter: `period` is read before the inputs are set).
-        if let Body::Controller(c) = &mut self.body
-            && vars.iter().any(|v| v.causality == Causality::Output)
-        {
-            c.sample_if_due()?;
-        }
-        let cache = self.outputs();
-        for (o, v) in out.iter_mut().zip(&vars) {
-            *o = self.real_of(v, cache.as_ref());
+        // The signals (and the scenario's applied inputs) only when read.
+        let cache = if self.before_get(vrs, Ty::Real)? {
+            self.outputs()
+        } else {
+            None
+        };
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = self.real_of(&self.vars[vr as usize], cache.as_ref());
         }
         Ok(())
     }
 
     /// Get Integers.
     pub fn get_integers(&mut self, vrs: &[u32], out: &mut [i32]) -> R<()> {
+        self.before_get(vrs, Ty::Integer)?;
+        let n = |k: usize| i32::try_from(k).unwrap_or(i32::MAX);
         for (o, &vr) in out.iter_mut().zip(vrs) {
-            let v = self.var(vr, Ty::Integer)?.clone();
-            self.require_values(&v)?;
-            if let Body::Controller(c) = &mut self.body {
-                c.sample_if_due()?;
-            }
-            let n = |k: usize| i32::try_from(k).unwrap_or(i32::MAX);
-            *o = match (&self.body, v.slot) {
+            *o = match (&self.body, self.vars[vr as usize].slot) {
                 (Body::Scenario(s), Slot::Clamp(0)) => n(s.st.clamps.brake),
                 (Body::Scenario(s), Slot::Clamp(1)) => n(s.st.clamps.tau_add),
                 (Body::Scenario(s), Slot::Clamp(2)) => n(s.st.clamps.tau_add_rate),
@@ -830,13 +869,9 @@ impl Instance {
 
     /// Get Booleans.
     pub fn get_booleans(&mut self, vrs: &[u32], out: &mut [bool]) -> R<()> {
+        self.before_get(vrs, Ty::Boolean)?;
         for (o, &vr) in out.iter_mut().zip(vrs) {
-            let v = self.var(vr, Ty::Boolean)?.clone();
-            self.require_values(&v)?;
-            if let Body::Controller(c) = &mut self.body {
-                c.sample_if_due()?;
-            }
-            *o = match (&self.body, v.slot) {
+            *o = match (&self.body, self.vars[vr as usize].slot) {
                 (Body::Plant(p), Slot::Fallen) => p.st.fallen,
                 (Body::Plant(p), Slot::Param(Param::StartTurn)) => p.start_turn,
                 (Body::Scenario(s), Slot::Fallen) => s.st.fallen,
@@ -853,7 +888,7 @@ impl Instance {
 
     /// Get a String.
     pub fn get_string(&mut self, vr: u32) -> R<String> {
-        let v = self.var(vr, Ty::String)?.clone();
+        let v = self.var(vr, Ty::String)?;
         match (&self.body, v.slot) {
             (Body::Plant(p), Slot::Param(Param::ParamsFile)) => Ok(p.params_file.clone()),
             _ => Ok(String::new()),
@@ -861,16 +896,16 @@ impl Instance {
     }
 
     /// The applied inputs and the signals at the current state (plants).
-    fn outputs(&self) -> Option<(SVector<f64, NU>, Vec<f64>)> {
-        match &self.body {
+    fn outputs(&mut self) -> Option<(SVector<f64, NU>, Vec<f64>)> {
+        match &mut self.body {
             Body::Plant(p) => {
                 let m = p.model.as_ref()?;
                 let u = SVector::<f64, NU>::from(p.st.u);
                 Some((u, m.signals(&p.st.x, &u)))
             }
             Body::Scenario(s) => {
-                let m = s.model.as_ref()?;
                 let u = s.applied()?;
+                let m = s.model.as_ref()?;
                 Some((u, m.signals(&s.st.x, &u)))
             }
             Body::Controller(_) => None,
@@ -1019,29 +1054,27 @@ impl PlantFmu {
             .model
             .as_ref()
             .ok_or_else(|| Fail::error("not initialized"))?;
-        let [_, _, rtol, atol, h_max, fall, _] = self.reals;
+        let [_, _, rtol, atol, h_max, fall] = self.reals;
         let settings = step_settings(rtol, atol, h_max, h, fall, 500_000, 1e-9);
         let u = ConstantInput(SVector::<f64, NU>::from(self.st.u));
         let t0 = self.st.t;
         let end = integrate(model, (&self.st.x, self.st.pose), &u, &settings, t0)?;
         self.st.x = end.x;
         self.st.pose = end.pose;
-        if let Some(tf) = end.fell {
-            self.st.t = t0 + tf;
-            self.st.fallen = true;
-            return Err(fell_at(self.st.t));
-        }
-        self.st.t = t0 + h;
-        Ok(())
+        end_step((&mut self.st.t, &mut self.st.fallen), t0, h, end.fell)
     }
 }
 
 impl ScenarioFmu {
-    /// The law of the next step with the inputs as they are now (the loop's
-    /// rules applied, nothing counted); after a fall, the law held over the
-    /// step that fell.
-    fn next_law(&self, h: f64, clamps: &mut Clamps) -> Option<PlantLaw> {
-        let mut law = self.law.clone()?;
+    /// Set the law to the command of the next step with the inputs as they
+    /// are now (the loop's rules applied, the clamps counted into `clamps`);
+    /// after a fall, the command held over the step that fell. The law's
+    /// command and start are derived from the state: not part of it.
+    fn prepare_law(&mut self, h: f64, clamps: &mut Clamps) -> R<()> {
+        let law = self
+            .law
+            .as_mut()
+            .ok_or_else(|| Fail::error("not initialized"))?;
         let (trw, tau) = if self.st.fallen {
             self.st.held
         } else {
@@ -1064,23 +1097,23 @@ impl ScenarioFmu {
         law.tau_add = tau;
         law.t0 = self.st.t;
         law.z0 = self.st.z;
-        Some(law)
+        Ok(())
     }
 
-    fn applied(&self) -> Option<SVector<f64, NU>> {
-        let law = self.next_law(self.st.last_h, &mut Clamps::default())?;
+    /// The plant's inputs now (what the next step starts with).
+    fn applied(&mut self) -> Option<SVector<f64, NU>> {
+        self.prepare_law(self.st.last_h, &mut Clamps::default())
+            .ok()?;
+        let law = self.law.as_ref()?;
         Some(law.input(0.0, &self.st.x, &[self.st.z]))
     }
 
     fn step(&mut self, h: f64) -> R<()> {
-        let model = self
-            .model
-            .as_ref()
-            .ok_or_else(|| Fail::error("not initialized"))?;
         let mut clamps = self.st.clamps;
-        let law = self
-            .next_law(h, &mut clamps)
-            .ok_or_else(|| Fail::error("not initialized"))?;
+        self.prepare_law(h, &mut clamps)?;
+        let (Some(model), Some(law)) = (self.model.as_ref(), self.law.as_ref()) else {
+            return Err(Fail::error("not initialized"));
+        };
         let run = &self.scenario.run;
         let settings = step_settings(
             self.rtol,
@@ -1092,7 +1125,7 @@ impl ScenarioFmu {
             run.min_step,
         );
         let t0 = self.st.t;
-        let end = integrate(model, (&self.st.x, self.st.pose), &law, &settings, t0)?;
+        let end = integrate(model, (&self.st.x, self.st.pose), law, &settings, t0)?;
         self.st.steps_used += end.steps;
         self.st.clamps = clamps;
         self.st.tau_prev = law.tau_add;
@@ -1101,15 +1134,9 @@ impl ScenarioFmu {
         self.st.x = end.x;
         self.st.pose = end.pose;
         self.st.z = end.z[0];
-        if let Some(tf) = end.fell {
-            // The outputs from now are those of the command held over this
-            // step, at the fall (the closed loop's last sample).
-            self.st.t = t0 + tf;
-            self.st.fallen = true;
-            return Err(fell_at(self.st.t));
-        }
-        self.st.t = t0 + h;
-        Ok(())
+        // After a fall, the outputs are those of the command held over this
+        // step, at the fall (the closed loop's last sample).
+        end_step((&mut self.st.t, &mut self.st.fallen), t0, h, end.fell)
     }
 }
 
