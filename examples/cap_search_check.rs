@@ -75,7 +75,7 @@ fn main() -> Result<()> {
                 match search_caps(s, truth, plant, &[cap]) {
                     Ok(f) => held.push(f.best.is_some()),
                     // No steady turn: no cap to search.
-                    Err(motodyn_mpc::MpcError::Linearize(_)) => return Ok(None),
+                    Err(motodyn_control::ControlError::Linearize(_)) => return Ok(None),
                     Err(_) => held.push(false),
                 }
             }

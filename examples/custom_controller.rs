@@ -8,10 +8,10 @@
 //! `cargo run --release --example custom_controller [-- --out DIR]`
 
 use motodyn::mpc::{Entry, summarize, table, write_outputs};
+use motodyn_control::closed_loop::run;
+use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, S};
-use motodyn_mpc::closed_loop::run;
-use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 use std::path::PathBuf;
 
 const LAMBDA_MIN: f64 = -0.05; // rear longitudinal slip, braking

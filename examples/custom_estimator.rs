@@ -24,15 +24,15 @@
 //! counted wheel speeds make the rear slip it sees noisy): the next issue's work.
 
 use motodyn::mpc::{estimate_summary, summarize};
+use motodyn_control::closed_loop::run_believing;
+use motodyn_control::controller::{ControllerError, LoopContext};
+use motodyn_control::estimator::{Estimate, Estimator, Knowledge};
+use motodyn_control::sensing::{Reading, Value};
+use motodyn_control::settings::{EstimatorKind, MpcSettings};
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::run_believing;
-use motodyn_mpc::controller::{ControllerError, LoopContext};
-use motodyn_mpc::estimator::{Estimate, Estimator, Knowledge};
-use motodyn_mpc::sensing::{Reading, Value};
-use motodyn_mpc::settings::{EstimatorKind, MpcSettings};
 
 /// How fast roll is pulled toward the gyros' ratio (1/s).
 const ROLL_GAIN: f64 = 2.0;

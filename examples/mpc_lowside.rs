@@ -7,9 +7,9 @@
 //! `cargo run --release --example mpc_lowside [-- --out DIR]`
 
 use motodyn::mpc;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
-use motodyn_mpc::settings::MpcSettings;
 use std::path::PathBuf;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -7,15 +7,15 @@
 //!
 //! `CMAKE_POLICY_VERSION_MINIMUM=3.5 cargo run --release --features osqp --example qp_backends`
 
+use motodyn_control::closed_loop::run;
+use motodyn_control::prediction::Prediction;
+use motodyn_control::settings::MpcSettings;
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params, S3};
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::run;
 use motodyn_mpc::mpc::Mpc;
 use motodyn_mpc::osqp_backend::OsqpMirror;
-use motodyn_mpc::prediction::Prediction;
-use motodyn_mpc::settings::MpcSettings;
 use std::collections::BTreeMap;
 
 fn spread(mut v: Vec<f64>) -> String {

@@ -13,7 +13,7 @@ pub enum Error {
     Linearize(#[from] motodyn_linearize::LinearizeError),
     /// From the controller.
     #[error(transparent)]
-    Mpc(#[from] motodyn_mpc::MpcError),
+    Mpc(#[from] motodyn_control::ControlError),
     /// From the reports and plots.
     #[error(transparent)]
     Analysis(#[from] motodyn_analysis::AnalysisError),

@@ -8,10 +8,10 @@
 //! the two cannot disagree; a resource that does not load fails here first.
 
 use anyhow::{Context, Result, bail};
+use motodyn_control::settings::MpcSettings;
 use motodyn_fmu::{ControllerChoice, FmuKind, package};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params};
-use motodyn_mpc::settings::MpcSettings;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

@@ -12,6 +12,9 @@
 //!   docs/MODEL.md section 8;
 //! - [`sim`]: the settings of a constant-input simulation;
 //! - [`fmu`]: FMI 2.0 Co-Simulation archives of the plant and the controllers;
+//! - [`record`]: what every study records (`summary.json`'s run record) and the
+//!   pieces of a report page they share; [`report`]: `report.html` by the kind of
+//!   study;
 //! - [`campaign`]: envelope campaigns over speed, roll, friction, braking, any
 //!   field: cases in parallel, `results.csv`, `summary.json`, maps.
 #![warn(missing_docs)]
@@ -22,6 +25,7 @@ pub mod fmu;
 pub mod lowside;
 pub mod modes;
 pub mod mpc;
+pub mod record;
 pub mod report;
 pub mod sharp1971;
 pub mod sim;

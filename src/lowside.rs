@@ -7,7 +7,7 @@
 //! `summary.json` and the plots of the paper's Figs. 10-16.
 
 use crate::error::{Error, Result};
-use crate::report::{Kind, RunRecord};
+use crate::record::{Kind, RunRecord};
 use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Figure, Panel, Series};
 use motodyn_analysis::table::Table;
@@ -111,7 +111,7 @@ pub struct LowsideResult {
 pub struct SummaryFile {
     /// What was run (absent from the summary handed to Python).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub run: Option<crate::report::RunRecord>,
+    pub run: Option<crate::record::RunRecord>,
     /// Scenario name.
     pub scenario: String,
     /// Its description.
@@ -371,15 +371,15 @@ pub fn write_outputs(result: &LowsideResult, dir: &Path) -> Result<Vec<PathBuf>>
     for (stem, fig) in figures(result) {
         written.extend(fig.write(&dir.join(stem))?);
     }
-    let inputs = crate::report::scenario_inputs(&result.scenario);
+    let inputs = crate::record::scenario_inputs(&result.scenario);
     let mut run = RunRecord::new(Kind::Lowside, inputs);
     run.add_figures(dir, &written[before..], |stem| caption(stem).to_string());
     let mut summary = result.summary();
     summary.run = Some(run);
     let p = dir.join("summary.json");
-    crate::report::write_json(&p, &summary)?;
+    crate::record::write_json(&p, &summary)?;
     written.push(p);
-    written.push(crate::report::write(dir)?.0);
+    written.push(crate::record::write_report(dir, report)?.0);
     Ok(written)
 }
 
@@ -418,7 +418,7 @@ fn caption(stem: &str) -> &'static str {
 /// figures that were missing.
 pub fn report(dir: &Path, run: &RunRecord, file: SummaryFile) -> (Page, Vec<String>) {
     let mut p = Page::new(&format!("Lowside: {}", file.scenario));
-    crate::report::what_was_run(
+    crate::record::what_was_run(
         &mut p,
         run,
         vec![vec![
@@ -432,7 +432,7 @@ pub fn report(dir: &Path, run: &RunRecord, file: SummaryFile) -> (Page, Vec<Stri
     let refs: Vec<&str> = head.iter().map(String::as_str).collect();
     p.table(&refs, &rows);
     p.heading("Figures");
-    let missing = crate::report::figures(&mut p, dir, &run.figures, |_| true);
+    let missing = crate::record::figures(&mut p, dir, &run.figures, |_| true);
     (p, missing)
 }
 

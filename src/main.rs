@@ -439,13 +439,13 @@ fn run(cli: Cli) -> Result<()> {
             }
             let shapes =
                 shapes_at.unwrap_or_else(|| vec![vs[0], vs[vs.len() / 2], vs[vs.len() - 1]]);
-            let mut inputs = vec![motodyn::report::Input::new(
+            let mut inputs = vec![motodyn::record::Input::new(
                 "the parameters",
                 params.as_deref(),
                 p.to_toml_string(),
             )];
             if sweeps.iter().any(|s| s.model == "sharp1971") {
-                inputs.push(motodyn::report::Input::new(
+                inputs.push(motodyn::record::Input::new(
                     "Sharp's parameters (model sharp1971)",
                     Some(Path::new("params/sharp1971.toml")),
                     motodyn_model::params::SHARP1971_TOML.to_string(),
@@ -517,8 +517,8 @@ fn run(cli: Cli) -> Result<()> {
                 None => Scenario::reference(),
             };
             let settings = match &controller {
-                Some(f) => motodyn_mpc::settings::MpcSettings::load(f)?,
-                None => motodyn_mpc::settings::MpcSettings::default(),
+                Some(f) => motodyn_control::settings::MpcSettings::load(f)?,
+                None => motodyn_control::settings::MpcSettings::default(),
             };
             let kind: ModelKind = plant.parse()?;
             if !matches!(kind, ModelKind::S3 | ModelKind::S) {
@@ -602,7 +602,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let compute = t.elapsed().as_secs_f64();
             let summary = motodyn::campaign::report::write_all(&c, &rows, &out)?;
-            print!("{}", motodyn::campaign::report::summary_table(&summary));
+            print!("{}", motodyn::campaign::summary::summary_table(&summary));
             println!(
                 "{} rows in {compute:.1} s; wrote results.csv, summary.json, summary.txt, maps, report.html into {}",
                 rows.len(),

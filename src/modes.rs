@@ -3,7 +3,7 @@
 //! and plots (root locus, frequency / damping / real part against speed, mode shapes).
 
 use crate::error::{Error, Result};
-use crate::report::{Input, Kind, RunRecord};
+use crate::record::{Input, Kind, RunRecord};
 use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Bars, Figure, Markers, Panel, Series, colormap};
 use motodyn_analysis::text::TextTable;
@@ -295,7 +295,7 @@ pub fn write_study(
         written.extend(files);
     }
     let p = dir.join("summary.json");
-    crate::report::write_json(
+    crate::record::write_json(
         &p,
         &StudyFile {
             run: Some(run),
@@ -303,7 +303,7 @@ pub fn write_study(
         },
     )?;
     written.push(p);
-    written.push(crate::report::write(dir)?.0);
+    written.push(crate::record::write_report(dir, report_page)?.0);
     Ok(written)
 }
 
@@ -490,7 +490,7 @@ pub fn report_page(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<S
     let names: Vec<&str> = file.models.iter().map(|m| m.model.as_str()).collect();
     let mut p = Page::new(&format!("Stability: {}", names.join(", ")));
     let roll = file.models.first().map_or(0.0, |m| m.roll_rad.to_degrees());
-    crate::report::what_was_run(
+    crate::record::what_was_run(
         &mut p,
         run,
         vec![
@@ -554,7 +554,7 @@ pub fn report_page(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<S
         } else {
             format!("{}/", m.dir)
         };
-        missing.extend(crate::report::figures(&mut p, dir, &run.figures, |f| {
+        missing.extend(crate::record::figures(&mut p, dir, &run.figures, |f| {
             if m.dir.is_empty() {
                 !f.file.contains('/') && !f.file.starts_with("compare_")
             } else {
@@ -564,7 +564,7 @@ pub fn report_page(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<S
     }
     if file.models.len() > 1 {
         p.heading("The models compared");
-        missing.extend(crate::report::figures(&mut p, dir, &run.figures, |f| {
+        missing.extend(crate::record::figures(&mut p, dir, &run.figures, |f| {
             f.file.starts_with("compare_")
         }));
     }

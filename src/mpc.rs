@@ -4,19 +4,19 @@
 //! [`figures`] take the runs of any controller, built-in or a user's.
 
 use crate::error::{Error, Result};
-use crate::report::{Input, Kind, RunRecord};
+use crate::record::{Input, Kind, RunRecord};
 use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Corner, Figure, Panel, Series};
 use motodyn_analysis::table::{Table, signal_unit};
 use motodyn_analysis::text::{TextTable, opt};
+use motodyn_control::closed_loop::{Clamps, ClosedLoopRun, run_with};
+use motodyn_control::lqr::Schedule;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::ModelKind;
 use motodyn_model::models::SIGNAL_NAMES;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::{Clamps, ClosedLoopRun, run_with};
-use motodyn_mpc::lqr::Schedule;
-use motodyn_mpc::settings::MpcSettings;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -273,7 +273,10 @@ pub struct CapSearch {
 
 impl CapSearch {
     /// The search's result: an error only if every run failed (the first one's).
-    fn finish(self, first_error: Option<motodyn_mpc::MpcError>) -> motodyn_mpc::Result<Self> {
+    fn finish(
+        self,
+        first_error: Option<motodyn_control::ControlError>,
+    ) -> motodyn_control::Result<Self> {
         match first_error {
             Some(e) if self.best.is_none() && self.smallest_falling.is_none() => Err(e),
             _ => Ok(self),
@@ -369,7 +372,7 @@ impl Caps {
         scenario: &Scenario,
         params: &motodyn_model::Params,
         plant: ModelKind,
-    ) -> motodyn_mpc::Result<CapSearch> {
+    ) -> motodyn_control::Result<CapSearch> {
         match self {
             Self::List(caps) => search_caps(scenario, params, plant, caps),
             Self::Range(r) => search_cap_range(scenario, params, plant, r),
@@ -385,8 +388,8 @@ fn probe_cap(
     plant: ModelKind,
     c: f64,
     out: &mut CapSearch,
-    first_error: &mut Option<motodyn_mpc::MpcError>,
-) -> motodyn_mpc::Result<bool> {
+    first_error: &mut Option<motodyn_control::ControlError>,
+) -> motodyn_control::Result<bool> {
     out.runs += 1;
     let r = match run_with(
         scenario,
@@ -396,7 +399,7 @@ fn probe_cap(
     ) {
         Ok(r) => r,
         // No turn is the case's, not the cap's: every cap would say so.
-        Err(e @ motodyn_mpc::MpcError::Linearize(_)) => return Err(e),
+        Err(e @ motodyn_control::ControlError::Linearize(_)) => return Err(e),
         Err(e) => {
             out.failed.push((c, e.to_string()));
             first_error.get_or_insert(e);
@@ -438,7 +441,7 @@ pub fn search_cap_range(
     params: &motodyn_model::Params,
     plant: ModelKind,
     range: &CapRange,
-) -> motodyn_mpc::Result<CapSearch> {
+) -> motodyn_control::Result<CapSearch> {
     let grid = range.grid();
     let mut out = CapSearch::default();
     let mut first_error = None;
@@ -447,7 +450,7 @@ pub fn search_cap_range(
     let mut probe = |k: usize,
                      known: &mut Vec<Option<bool>>,
                      out: &mut CapSearch|
-     -> motodyn_mpc::Result<bool> {
+     -> motodyn_control::Result<bool> {
         if let Some(h) = known[k] {
             return Ok(h);
         }
@@ -510,7 +513,7 @@ pub fn search_caps(
     params: &motodyn_model::Params,
     plant: ModelKind,
     caps: &[f64],
-) -> motodyn_mpc::Result<CapSearch> {
+) -> motodyn_control::Result<CapSearch> {
     let mut out = CapSearch::default();
     let mut first_error = None;
     for &c in caps {
@@ -680,7 +683,7 @@ fn caption(name: &str) -> &'static str {
 pub fn report(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<String>) {
     let runs = &file.runs;
     let mut p = Page::new(&format!("Controller study: {}", file.scenario));
-    crate::report::what_was_run(
+    crate::record::what_was_run(
         &mut p,
         run,
         vec![vec![
@@ -717,7 +720,7 @@ pub fn report(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<String
     p.paragraph("Brake ratio: the applied over the demanded brake impulse, 5-6.5 s. Step times are this run's own.");
     p.table(&TABLE_HEADER, &table_rows(runs));
     p.heading("Figures");
-    let missing = crate::report::figures(&mut p, dir, &run.figures, |_| true);
+    let missing = crate::record::figures(&mut p, dir, &run.figures, |_| true);
     let solver: Vec<Vec<String>> = runs
         .iter()
         .filter_map(|s| {
@@ -894,7 +897,7 @@ pub fn write_outputs(
             }
         }
     }
-    let mut inputs = crate::report::scenario_inputs(scenario);
+    let mut inputs = crate::record::scenario_inputs(scenario);
     if let Some(s) = settings {
         inputs.push(Input::new(
             "the controller settings",
@@ -905,7 +908,7 @@ pub fn write_outputs(
     let mut run = RunRecord::new(Kind::ControllerStudy, inputs);
     run.add_figures(dir, &written[before..], figure_caption);
     let p = dir.join("summary.json");
-    crate::report::write_json(
+    crate::record::write_json(
         &p,
         &SummaryFile {
             run,
@@ -916,7 +919,7 @@ pub fn write_outputs(
         },
     )?;
     written.push(p);
-    written.push(crate::report::write(dir)?.0);
+    written.push(crate::record::write_report(dir, report)?.0);
     Ok(written)
 }
 
@@ -924,7 +927,7 @@ pub fn write_outputs(
 pub fn figures(entries: &[&Entry]) -> Vec<(&'static str, Figure)> {
     let plant = entries.first().map_or("", |e| e.summary.plant.as_str());
     let idx = |n: &str| SIGNAL_NAMES.iter().position(|s| *s == n).unwrap_or(0);
-    let panel = |label: &str, f: &dyn Fn(&motodyn_mpc::closed_loop::Sample) -> f64| {
+    let panel = |label: &str, f: &dyn Fn(&motodyn_control::closed_loop::Sample) -> f64| {
         let mut p = Panel::new(label).band(BRAKE_WINDOW.0, BRAKE_WINDOW.1);
         for (i, e) in entries.iter().enumerate() {
             let t = e.run.samples.iter().map(|s| s.t).collect();
@@ -1007,7 +1010,7 @@ pub fn figures(entries: &[&Entry]) -> Vec<(&'static str, Figure)> {
             .band(BRAKE_WINDOW.0, BRAKE_WINDOW.1)
             .legend(Corner::LowerLeft);
         for (i, e) in &estimated {
-            let with: Vec<&motodyn_mpc::closed_loop::Sample> = e
+            let with: Vec<&motodyn_control::closed_loop::Sample> = e
                 .run
                 .samples
                 .iter()

@@ -3,11 +3,11 @@
 //! resuming, a case without a turn, the reports.
 
 use motodyn::campaign::runner::{Options, Outcome, Row, run, run_case};
-use motodyn::campaign::{Campaign, CampaignController, apply, report};
+use motodyn::campaign::{Campaign, CampaignController, apply, report, summary};
 use motodyn::error::Error;
+use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params};
-use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -516,7 +516,7 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
     let dir = tmp("before");
     std::fs::create_dir_all(&dir).unwrap();
     let settings = dir.join("mpc-then.toml");
-    let then = motodyn_mpc::settings::MPC_TOML
+    let then = motodyn_control::settings::MPC_TOML
         .replace(
             "disturbance_time_constant = 0.3",
             "disturbance_time_constant = 0.0",
@@ -531,7 +531,7 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
         .filter(|l| !l.starts_with("tau_add_utilization"))
         .collect::<Vec<_>>()
         .join("\n");
-    assert_ne!(then, motodyn_mpc::settings::MPC_TOML);
+    assert_ne!(then, motodyn_control::settings::MPC_TOML);
     std::fs::write(&settings, then).unwrap();
     let text = std::fs::read_to_string("campaigns/lowside-envelope.toml")
         .unwrap()
@@ -705,12 +705,12 @@ kind = "grid"
         rows[1].peak_abs_alpha_eq_front_deg,
         rows[0].peak_abs_alpha_eq_front_deg
     );
-    let summary = report::summarize(&c, &rows);
+    let summary = summary::summarize(&c, &rows);
     assert_eq!(summary.reference.as_deref(), Some("oracle"));
     assert!(summary.controllers[0].against_reference.is_none());
     let vs = summary.controllers[1].against_reference.as_ref().unwrap();
     assert_eq!(vs.feasible, usize::from(rows[0].held()));
-    assert!(report::summary_table(&summary).contains("vs reference"));
+    assert!(summary::summary_table(&summary).contains("vs reference"));
 }
 
 /// `motodyn campaign FILE --case N`: one case with every controller, as the

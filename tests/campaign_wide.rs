@@ -8,7 +8,7 @@
 //! minutes on 2 cores; README, "The wide envelope").
 
 use motodyn::campaign::runner::{Outcome, Row, run_case};
-use motodyn::campaign::{Campaign, report};
+use motodyn::campaign::{Campaign, summary};
 use std::collections::BTreeMap;
 
 fn wide() -> Campaign {
@@ -163,7 +163,7 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
         );
     }
     // The summary counts the causes and the statuses.
-    let s = report::summarize(&c, &rows);
+    let s = summary::summarize(&c, &rows);
     for k in &s.controllers {
         let not_ok: usize = k
             .outcomes
@@ -186,7 +186,7 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
         .sum();
     assert_eq!(m.qp_statuses.values().sum::<usize>(), steps);
     assert!(m.fallbacks.is_some());
-    let lines = report::causes_and_statuses(&s).join("\n");
+    let lines = summary::causes_and_statuses(&s).join("\n");
     assert!(
         lines.contains("rider: not ok by cause:")
             && lines.contains("step_size_too_small_in_a_fall 1"),

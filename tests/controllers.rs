@@ -3,13 +3,13 @@
 //! public API, summarized and written like the built-in ones.
 
 use motodyn::mpc::{Entry, summarize, write_outputs};
+use motodyn_control::closed_loop::run;
+use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+use motodyn_control::lqr::Schedule;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::run;
-use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
-use motodyn_mpc::lqr::Schedule;
-use motodyn_mpc::settings::MpcSettings;
 
 const FIELDS: [&str; 26] = [
     "plant",

@@ -13,10 +13,10 @@
 //! two large shipped campaigns 200 times each (their loading checks every case).
 
 use motodyn::campaign::Campaign;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::models::Model;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S};
-use motodyn_mpc::settings::MpcSettings;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::collections::BTreeMap;
@@ -424,7 +424,7 @@ fn controller_files_fuzzed() {
                 let mut s = Scenario::reference();
                 s.run.t_end = 0.05;
                 let mut c = motodyn_mpc::builtin::ControllerKind::Mpc(settings).build();
-                motodyn_mpc::closed_loop::run(&s, motodyn_model::ModelKind::S3, &mut c)
+                motodyn_control::closed_loop::run(&s, motodyn_model::ModelKind::S3, &mut c)
                     .map(|_| ())
                     .map_err(|e| e.to_string())
             }))

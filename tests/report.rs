@@ -3,11 +3,11 @@
 //! well formed, and its table's numbers those of `summary.json`.
 
 use motodyn::mpc::{Entry, summarize, write_outputs};
+use motodyn_control::closed_loop::run;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::run;
-use motodyn_mpc::settings::MpcSettings;
 
 /// Elements that have no end tag in HTML.
 const VOID: [&str; 6] = ["meta", "br", "hr", "img", "input", "link"];

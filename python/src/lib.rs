@@ -5,6 +5,13 @@
 //! controller is called.
 
 use motodyn_analysis::table::Table;
+use motodyn_control::closed_loop as cl;
+use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+use motodyn_control::ekf::Ekf;
+use motodyn_control::estimator::{Estimate, Estimator, Friction, Knowledge};
+use motodyn_control::lqr::Schedule;
+use motodyn_control::sensing::{Reading, Value};
+use motodyn_control::settings::{EstimatorKind, MpcSettings};
 use motodyn_core::campaign::Campaign;
 use motodyn_core::campaign::runner::Row;
 use motodyn_linearize::trim::TurnTrim;
@@ -13,13 +20,6 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, Settings, simulate as sim};
 use motodyn_model::{Model, ModelKind, Params};
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop as cl;
-use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
-use motodyn_mpc::ekf::Ekf;
-use motodyn_mpc::estimator::{Estimate, Estimator, Friction, Knowledge};
-use motodyn_mpc::lqr::Schedule;
-use motodyn_mpc::sensing::{Reading, Value};
-use motodyn_mpc::settings::{EstimatorKind, MpcSettings};
 use nalgebra::SVector;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -696,7 +696,7 @@ fn closed_loop<'py>(
             cl::run_believing(&s, &truth, &nominal, k, &mut ctrl, knowledge)
         })
         .map_err(|e| match e {
-            motodyn_mpc::MpcError::InvalidSetting { .. } => bad(e),
+            motodyn_control::ControlError::InvalidSetting { .. } => bad(e),
             _ => failed(e),
         })?;
     let d = PyDict::new(py);

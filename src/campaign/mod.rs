@@ -47,16 +47,18 @@
 //! under `controller.` adds the section to a base scenario without one. The best
 //! cap in hindsight always knows the truth.
 
+pub mod maps;
 pub mod report;
 pub mod runner;
+pub mod summary;
 
 use crate::error::{Error, Result};
+use motodyn_control::Controller;
+use motodyn_control::lqr::Schedule;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params};
-use motodyn_mpc::Controller;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::lqr::Schedule;
-use motodyn_mpc::settings::MpcSettings;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

@@ -7,11 +7,11 @@ use super::{Campaign, CampaignController, Setup};
 use crate::error::{Error, Result};
 use crate::mpc::summarize;
 use indicatif::{ProgressBar, ProgressStyle};
+use motodyn_control::ControlError;
+use motodyn_control::closed_loop::{ClosedLoopRun, run_believing};
+use motodyn_control::estimator::Knowledge;
 use motodyn_linearize::LinearizeError;
 use motodyn_model::ModelKind;
-use motodyn_mpc::MpcError;
-use motodyn_mpc::closed_loop::{ClosedLoopRun, run_believing};
-use motodyn_mpc::estimator::Knowledge;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
@@ -192,7 +192,7 @@ fn in_a_fall(off_turn_deg: f64, max_roll_deviation: f64) -> bool {
 /// variant. A simulation that failed in a fall under way (the roll beyond the
 /// scenario's near-fall band off the turn's at the last control step) gets
 /// `_in_a_fall` after its cause.
-pub fn cause(e: &MpcError, max_roll_deviation: f64) -> String {
+pub fn cause(e: &ControlError, max_roll_deviation: f64) -> String {
     use motodyn_model::ModelError as M;
     fn model(e: &M) -> &'static str {
         match e {
@@ -206,7 +206,7 @@ pub fn cause(e: &MpcError, max_roll_deviation: f64) -> String {
         }
     }
     match e {
-        MpcError::Plant {
+        ControlError::Plant {
             off_turn_deg,
             source,
             ..
@@ -218,40 +218,44 @@ pub fn cause(e: &MpcError, max_roll_deviation: f64) -> String {
                 m.to_string()
             }
         }
-        MpcError::Model(m) | MpcError::Linearize(LinearizeError::Model(m)) => model(m).into(),
-        MpcError::Linearize(LinearizeError::NoSuchTurn { .. }) => "no_steady_turn".into(),
-        MpcError::Linearize(LinearizeError::NotConverged { .. }) => "trim_not_converged".into(),
-        MpcError::Linearize(LinearizeError::InvalidInput { .. }) => "invalid_trim_input".into(),
-        MpcError::Solver(_) => "qp_solver".into(),
-        MpcError::Riccati { .. } => "riccati".into(),
-        MpcError::ControllerReset { .. } => "controller_reset".into(),
-        MpcError::ControllerStep { .. } => "controller_step".into(),
-        MpcError::Estimator { .. } => "estimator".into(),
-        MpcError::BadCommand { .. } => "bad_command".into(),
-        MpcError::InvalidSetting { .. } => "invalid_setting".into(),
-        MpcError::InFile { source, .. } => cause(source, max_roll_deviation),
-        MpcError::Dimension { .. } | MpcError::Io { .. } | MpcError::Parse { .. } => "input".into(),
+        ControlError::Model(m) | ControlError::Linearize(LinearizeError::Model(m)) => {
+            model(m).into()
+        }
+        ControlError::Linearize(LinearizeError::NoSuchTurn { .. }) => "no_steady_turn".into(),
+        ControlError::Linearize(LinearizeError::NotConverged { .. }) => "trim_not_converged".into(),
+        ControlError::Linearize(LinearizeError::InvalidInput { .. }) => "invalid_trim_input".into(),
+        ControlError::Solver(_) => "qp_solver".into(),
+        ControlError::Riccati { .. } => "riccati".into(),
+        ControlError::ControllerReset { .. } => "controller_reset".into(),
+        ControlError::ControllerStep { .. } => "controller_step".into(),
+        ControlError::Estimator { .. } => "estimator".into(),
+        ControlError::BadCommand { .. } => "bad_command".into(),
+        ControlError::InvalidSetting { .. } => "invalid_setting".into(),
+        ControlError::InFile { source, .. } => cause(source, max_roll_deviation),
+        ControlError::Dimension { .. } | ControlError::Io { .. } | ControlError::Parse { .. } => {
+            "input".into()
+        }
     }
 }
 
-fn classify(e: &MpcError) -> Outcome {
+fn classify(e: &ControlError) -> Outcome {
     match e {
-        MpcError::Linearize(
+        ControlError::Linearize(
             LinearizeError::NoSuchTurn { .. } | LinearizeError::NotConverged { .. },
         ) => Outcome::NoTurn,
-        MpcError::ControllerReset { .. }
-        | MpcError::ControllerStep { .. }
-        | MpcError::BadCommand { .. }
-        | MpcError::Estimator { .. }
-        | MpcError::Riccati { .. }
-        | MpcError::Solver(_) => Outcome::ControllerError,
+        ControlError::ControllerReset { .. }
+        | ControlError::ControllerStep { .. }
+        | ControlError::BadCommand { .. }
+        | ControlError::Estimator { .. }
+        | ControlError::Riccati { .. }
+        | ControlError::Solver(_) => Outcome::ControllerError,
         _ => Outcome::SimError,
     }
 }
 
 fn row_of(
     base: (usize, &BTreeMap<String, f64>, ModelKind, &str, f64),
-    result: std::result::Result<(ClosedLoopRun, Option<f64>, Option<usize>), MpcError>,
+    result: std::result::Result<(ClosedLoopRun, Option<f64>, Option<usize>), ControlError>,
     compute_s: f64,
 ) -> Row {
     let (case, values, plant, label, max_roll_deviation) = base;
@@ -325,7 +329,7 @@ fn run_controller(
     setup: &Setup,
     plant: ModelKind,
     controller: &CampaignController,
-) -> std::result::Result<(ClosedLoopRun, Option<f64>, Option<usize>), MpcError> {
+) -> std::result::Result<(ClosedLoopRun, Option<f64>, Option<usize>), ControlError> {
     let (scenario, truth, nominal) = (&setup.scenario, &setup.plant, &setup.nominal);
     match controller {
         CampaignController::Builtin(kind) => {
@@ -363,7 +367,7 @@ fn run_controller(
             match (found.best, found.smallest_falling) {
                 (Some((c, r)), _) => Ok((r, Some(c), runs)),
                 (None, Some((_, r))) => Ok((r, None, runs)),
-                (None, None) => Err(MpcError::InvalidSetting {
+                (None, None) => Err(ControlError::InvalidSetting {
                     field: "best_cap.caps",
                     value: f64::NAN,
                     rule: "list at least one cap",

@@ -258,16 +258,22 @@ pub fn uri_to_path(uri: &str) -> R<PathBuf> {
     Ok(PathBuf::from(s))
 }
 
+/// FMI 2.0 `fmi2GetTypesPlatform`: the platform of the FMU's types: `"default"`.
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
     c"default".as_ptr()
 }
 
+/// FMI 2.0 `fmi2GetVersion`: the FMI version implemented: `"2.0"`.
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
+/// FMI 2.0 `fmi2Instantiate`: a new instance: its configuration read from the resources, its GUID checked; null on failure, the reason logged.
+///
+/// # Safety
+/// The host passes C strings (or null) and callbacks as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2Instantiate(
     instanceName: fmi2String,
@@ -343,6 +349,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
     }
 }
 
+/// FMI 2.0 `fmi2FreeInstance`: frees an instance made by [`fmi2Instantiate`] (null is ignored).
+///
+/// # Safety
+/// `c` is null or an instance not yet freed.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     if c.is_null() {
@@ -354,6 +364,11 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     }));
 }
 
+/// FMI 2.0 `fmi2SetDebugLogging`: turns logging on or off, for all categories or the ones named.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetDebugLogging(
     c: fmi2Component,
@@ -377,6 +392,11 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     }
 }
 
+/// FMI 2.0 `fmi2SetupExperiment`: the start time (the tolerance and stop time are not used: `rtol` and `atol` are parameters).
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetupExperiment(
     c: fmi2Component,
@@ -389,6 +409,11 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     unsafe { with(c, "fmi2SetupExperiment", |comp| comp.inst.setup(startTime)) }
 }
 
+/// FMI 2.0 `fmi2EnterInitializationMode`: enters initialization: parameters and start values may still be set.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     unsafe {
@@ -398,6 +423,11 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
     }
 }
 
+/// FMI 2.0 `fmi2ExitInitializationMode`: leaves initialization: the instance is built from its parameters.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     unsafe {
@@ -407,16 +437,31 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
     }
 }
 
+/// FMI 2.0 `fmi2Terminate`: ends the simulation; values stay readable.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
     unsafe { with(c, "fmi2Terminate", |comp| comp.inst.terminate()) }
 }
 
+/// FMI 2.0 `fmi2Reset`: back to the state after instantiation.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
     unsafe { with(c, "fmi2Reset", |comp| comp.inst.reset()) }
 }
 
+/// FMI 2.0 `fmi2GetReal`: real variables by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetReal(
     c: fmi2Component,
@@ -433,6 +478,11 @@ pub unsafe extern "C" fn fmi2GetReal(
     }
 }
 
+/// FMI 2.0 `fmi2GetInteger`: integer variables by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetInteger(
     c: fmi2Component,
@@ -449,6 +499,11 @@ pub unsafe extern "C" fn fmi2GetInteger(
     }
 }
 
+/// FMI 2.0 `fmi2GetBoolean`: boolean variables by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetBoolean(
     c: fmi2Component,
@@ -470,6 +525,11 @@ pub unsafe extern "C" fn fmi2GetBoolean(
     }
 }
 
+/// FMI 2.0 `fmi2GetString`: string variables by value reference (valid until the next call).
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetString(
     c: fmi2Component,
@@ -495,6 +555,11 @@ pub unsafe extern "C" fn fmi2GetString(
     }
 }
 
+/// FMI 2.0 `fmi2SetReal`: sets real inputs and parameters by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetReal(
     c: fmi2Component,
@@ -514,6 +579,11 @@ pub unsafe extern "C" fn fmi2SetReal(
     }
 }
 
+/// FMI 2.0 `fmi2SetInteger`: sets integer variables by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetInteger(
     c: fmi2Component,
@@ -533,6 +603,11 @@ pub unsafe extern "C" fn fmi2SetInteger(
     }
 }
 
+/// FMI 2.0 `fmi2SetBoolean`: sets boolean variables by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetBoolean(
     c: fmi2Component,
@@ -552,6 +627,11 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     }
 }
 
+/// FMI 2.0 `fmi2SetString`: sets string parameters by value reference.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetString(
     c: fmi2Component,
@@ -572,6 +652,11 @@ pub unsafe extern "C" fn fmi2SetString(
     }
 }
 
+/// FMI 2.0 `fmi2GetFMUstate`: saves the instance's state (plants only).
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     unsafe {
@@ -590,6 +675,11 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUst
     }
 }
 
+/// FMI 2.0 `fmi2SetFMUstate`: restores a state saved by [`fmi2GetFMUstate`].
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     unsafe {
@@ -603,6 +693,11 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) 
     }
 }
 
+/// FMI 2.0 `fmi2FreeFMUstate`: frees a saved state.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2FreeFMUstate(
     c: fmi2Component,
@@ -619,6 +714,11 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     }
 }
 
+/// FMI 2.0 `fmi2SerializedFMUstateSize`: the size in bytes of a saved state serialized.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     c: fmi2Component,
@@ -636,6 +736,11 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     }
 }
 
+/// FMI 2.0 `fmi2SerializeFMUstate`: serializes a saved state into the host's buffer.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SerializeFMUstate(
     c: fmi2Component,
@@ -662,6 +767,11 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     }
 }
 
+/// FMI 2.0 `fmi2DeSerializeFMUstate`: a saved state from bytes written by [`fmi2SerializeFMUstate`].
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
@@ -693,6 +803,11 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     }
 }
 
+/// FMI 2.0 `fmi2GetDirectionalDerivative`: not supported: `fmi2Error`, the reason logged.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
@@ -712,6 +827,11 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     }
 }
 
+/// FMI 2.0 `fmi2SetRealInputDerivatives`: not supported: `fmi2Error`, the reason logged.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     c: fmi2Component,
@@ -729,6 +849,11 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     }
 }
 
+/// FMI 2.0 `fmi2GetRealOutputDerivatives`: not supported: `fmi2Error`, the reason logged.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: fmi2Component,
@@ -744,6 +869,11 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     }
 }
 
+/// FMI 2.0 `fmi2DoStep`: one communication step with the inputs held; a fall ends it early with `fmi2Discard`.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2DoStep(
     c: fmi2Component,
@@ -759,6 +889,11 @@ pub unsafe extern "C" fn fmi2DoStep(
     }
 }
 
+/// FMI 2.0 `fmi2CancelStep`: not supported (steps are synchronous): `fmi2Error`.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     unsafe {
@@ -773,6 +908,11 @@ pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
 const LAST_SUCCESSFUL_TIME: c_int = 2;
 const TERMINATED: c_int = 3;
 
+/// FMI 2.0 `fmi2GetStatus`: status queries: only for asynchronous steps, which are not supported.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetStatus(
     c: fmi2Component,
@@ -788,6 +928,11 @@ pub unsafe extern "C" fn fmi2GetStatus(
     }
 }
 
+/// FMI 2.0 `fmi2GetRealStatus`: `fmi2LastSuccessfulTime`: the time the last step reached (the fall's after a discard).
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetRealStatus(
     c: fmi2Component,
@@ -810,6 +955,11 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
     }
 }
 
+/// FMI 2.0 `fmi2GetIntegerStatus`: status queries: only for asynchronous steps, which are not supported.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(
     c: fmi2Component,
@@ -825,6 +975,11 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     }
 }
 
+/// FMI 2.0 `fmi2GetBooleanStatus`: `fmi2Terminated`, true once the bike has fallen.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(
     c: fmi2Component,
@@ -847,6 +1002,11 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     }
 }
 
+/// FMI 2.0 `fmi2GetStringStatus`: status queries: only for asynchronous steps, which are not supported.
+///
+/// # Safety
+/// `c` is an instance from [`fmi2Instantiate`] (null is refused), and the
+/// pointers and lengths are as FMI 2.0 specifies.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetStringStatus(
     c: fmi2Component,
@@ -867,6 +1027,10 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
 macro_rules! model_exchange_only {
     ($($name:ident($($arg:ident: $ty:ty),*);)*) => {
         $(
+            /// A model-exchange function: `fmi2Error`, "co-simulation only".
+            ///
+            /// # Safety
+            /// `c` is an instance from [`fmi2Instantiate`] or null.
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn $name(c: fmi2Component $(, $arg: $ty)*) -> fmi2Status {
                 $(let _ = $arg;)*

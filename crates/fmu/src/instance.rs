@@ -5,17 +5,17 @@
 
 use crate::config::{CONFIG_FILE, ControllerChoice, FmuConfig, FmuKind};
 use crate::vars::{Causality, Param, Slot, Start, Ty, Var, variables};
+use motodyn_control::closed_loop::{Clamps, PlantLaw, enforce, nominal_trim};
+use motodyn_control::controller::{Command, Controller, DEFAULT_PERIOD, LoopContext, Observation};
+use motodyn_control::estimator::Estimate;
+use motodyn_control::lqr::Schedule;
+use motodyn_control::settings::MpcSettings;
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, InputLaw, Integrator, Outcome, Settings, simulate};
 use motodyn_model::state::{NU, NX, straight_running};
 use motodyn_model::{Bike, Model, ModelKind, Params, S, S3};
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::{Clamps, PlantLaw, enforce, nominal_trim};
-use motodyn_mpc::controller::{Command, Controller, DEFAULT_PERIOD, LoopContext, Observation};
-use motodyn_mpc::estimator::Estimate;
-use motodyn_mpc::lqr::Schedule;
-use motodyn_mpc::settings::MpcSettings;
 use nalgebra::SVector;
 use std::path::{Path, PathBuf};
 

@@ -13,7 +13,7 @@
 //!   `atol`, `h_max`, `fall_angle` and `params_file` (a parameter file in
 //!   `resources/`).
 //! - **scenario**: the plant with a scenario's rider, brake demand, steering
-//!   lock and wheel-lock guard inside, as in [`motodyn_mpc::closed_loop`];
+//!   lock and wheel-lock guard inside, as in [`motodyn_control::closed_loop`];
 //!   inputs a controller's `trw_cmd` (with `trw_cmd_active`) and `tau_add`,
 //!   with the loop's rules applied and their clamps counted as outputs.
 //! - **controller**: the MPC or the LQR, fed the states, the rider's
@@ -30,6 +30,7 @@
 //! exporters found were FMI 3.0 only), the instances in safe Rust
 //! ([`instance`]), the variables ([`vars`]) and the model description
 //! ([`description`]). `motodyn fmu` writes the archives.
+#![warn(missing_docs)]
 
 pub mod config;
 pub mod description;

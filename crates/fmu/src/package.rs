@@ -86,12 +86,12 @@ pub fn contents(req: Request) -> R<Contents> {
             files.push(("scenario.toml".into(), scn.to_toml_string().into_bytes()));
             scenario_file = Some("scenario.toml".to_string());
             if let Some(text) = req.controller {
-                let s = motodyn_mpc::settings::MpcSettings::from_toml_str(
+                let s = motodyn_control::settings::MpcSettings::from_toml_str(
                     &String::from_utf8_lossy(&text),
                     "the controller settings",
                 )
                 .map_err(|e| Fail::error(e.to_string()))?;
-                if s.estimator.kind != motodyn_mpc::settings::EstimatorKind::Truth {
+                if s.estimator.kind != motodyn_control::settings::EstimatorKind::Truth {
                     return Err(Fail::error(
                         "the controller FMU reads the states its inputs give (the host's measurements or estimates): the settings' [estimator] is not run inside it; remove the section or set kind = \"truth\"",
                     ));

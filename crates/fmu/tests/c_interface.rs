@@ -5,6 +5,8 @@
 //! and a logged message. FMPy drives the built archives in
 //! `python/tests/test_fmu.py`.
 
+use motodyn_control::closed_loop;
+use motodyn_control::settings::MpcSettings;
 use motodyn_fmu::ffi::*;
 use motodyn_fmu::package::{Contents, Request, contents, stage};
 use motodyn_fmu::{ControllerChoice, Instance};
@@ -12,9 +14,7 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::simulate::{ConstantInput, Integrator, Settings, simulate};
 use motodyn_model::state::*;
 use motodyn_model::{ModelKind, Params, S};
-use motodyn_mpc::closed_loop;
 use motodyn_mpc::mpc::MpcController;
-use motodyn_mpc::settings::MpcSettings;
 use nalgebra::SVector;
 use std::collections::HashMap;
 use std::ffi::{CStr, CString, c_char, c_int, c_void};
@@ -429,7 +429,7 @@ fn fmu_pair_equals_closed_loop(scn: Scenario, model: ModelKind) {
         &nominal,
         model,
         &mut mpc,
-        motodyn_mpc::estimator::Knowledge::FullState,
+        motodyn_control::estimator::Knowledge::FullState,
     )
     .unwrap();
     let with = |controller: Option<Vec<u8>>| {

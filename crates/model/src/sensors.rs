@@ -2,7 +2,7 @@
 //! section, its presets, and the physics of the readings (an IMU on the rear
 //! frame, wheel-speed sensors, a steering-angle sensor). The noise, biases,
 //! latency and tooth counting of a run are drawn by the closed loop
-//! (`motodyn_mpc::sensing`); here are the definitions and the noiseless signals.
+//! (`motodyn_control::sensing`); here are the definitions and the noiseless signals.
 //!
 //! ```toml
 //! [sensors]

@@ -9,22 +9,22 @@
 //! step's sensor readings.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use motodyn_control::closed_loop::{run, run_believing};
+use motodyn_control::controller::{ControllerError, LoopContext};
+use motodyn_control::ekf::Ekf;
+use motodyn_control::estimator::{Estimate, Estimator, Knowledge};
+use motodyn_control::prediction::{NV, NXA, Prediction, discretize_fixed};
+use motodyn_control::sensing::Reading;
+use motodyn_control::settings::MpcSettings;
+use motodyn_control::settings::{EstimatorKind, EstimatorSettings};
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::sensors::{Preset, SensorsSection};
 use motodyn_model::{Params, S3};
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::{run, run_believing};
-use motodyn_mpc::controller::{ControllerError, LoopContext};
-use motodyn_mpc::ekf::Ekf;
-use motodyn_mpc::estimator::{Estimate, Estimator, Knowledge};
 use motodyn_mpc::mpc::Mpc;
-use motodyn_mpc::prediction::{NV, NXA, Prediction, discretize_fixed};
 use motodyn_mpc::qp::QpForm;
-use motodyn_mpc::sensing::Reading;
-use motodyn_mpc::settings::MpcSettings;
-use motodyn_mpc::settings::{EstimatorKind, EstimatorSettings};
 use nalgebra::SVector;
 use std::hint::black_box;
 

@@ -1,15 +1,15 @@
 //! The built-in controllers by name, for controller files, campaigns and the
 //! command line. The closed loop does not use this: it runs any [`Controller`].
 
-use crate::baselines::{FixedCap, Rider};
-use crate::closed_loop::{ClosedLoopRun, run_believing};
-use crate::controller::Controller;
-use crate::ekf::Ekf;
-use crate::estimator::{Estimator, Knowledge};
-use crate::lqr::{LqrController, Schedule};
 use crate::mpc::MpcController;
-use crate::settings::EstimatorKind;
-use crate::settings::MpcSettings;
+use motodyn_control::baselines::{FixedCap, Rider};
+use motodyn_control::closed_loop::{ClosedLoopRun, run_believing};
+use motodyn_control::controller::Controller;
+use motodyn_control::ekf::Ekf;
+use motodyn_control::estimator::{Estimator, Knowledge};
+use motodyn_control::lqr::{LqrController, Schedule};
+use motodyn_control::settings::EstimatorKind;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{ModelKind, Params};
 
@@ -27,7 +27,7 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    /// The controller, ready for [`crate::closed_loop::run`].
+    /// The controller, ready for [`motodyn_control::closed_loop::run`].
     pub fn build(&self) -> Box<dyn Controller + Send> {
         match self {
             Self::Rider => Box::new(Rider),

@@ -2,7 +2,7 @@
 //! (with the rider inside) about the current state and the last input, discretize it
 //! exactly with its affine term, update the QP and solve it.
 //!
-//! The prediction model ([`crate::prediction`]) is what the controller knows of the
+//! The prediction model ([`motodyn_control::prediction`]) is what the controller knows of the
 //! rider and the bike, with the rider's brake demand held at its current value over the horizon: the
 //! brake command is bounded to `[demand, 0]` (the controller only takes brake away)
 //! and its cost pulls it toward the demand. The rear slip and the front equivalent
@@ -14,16 +14,16 @@
 //! [`Mpc`] is the controller on one prediction model; [`MpcController`] is the
 //! closed loop's [`Controller`] that builds it from the loop's context.
 
-use crate::controller::{
+use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
+use clarabel::solver::SolverStatus;
+use motodyn_control::controller::{
     Command, Controller, ControllerError, LoopContext, Observation, SolverReport,
 };
-use crate::error::Result;
-use crate::prediction::{
+use motodyn_control::error::Result;
+use motodyn_control::prediction::{
     Linearized, ND, NV, NXA, Prediction, V_SCALE, V_TAU, V_TRW, XA_SCALE, discretize_fixed,
 };
-use crate::qp::{MpcQp, OutputCost, QpData, QpShape, SoftRow};
-use crate::settings::MpcSettings;
-use clarabel::solver::SolverStatus;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::state::*;
 use motodyn_model::{Bike, ModelKind, S, S2, S3};
 use nalgebra::{DMatrix, DVector, SVector};
@@ -157,12 +157,15 @@ impl<B: Bike> Mpc<B> {
 
     /// Take an estimate of the road's friction (a scale on the nominal, with its
     /// standard deviation; `None`: the nominal) for the next steps, as the
-    /// settings' `[friction]` say ([`crate::settings::FrictionUse::scales`]).
+    /// settings' `[friction]` say ([`motodyn_control::settings::FrictionUse::scales`]).
     /// The prediction model is rebuilt when its scale moves by more than 0.002.
     ///
     /// # Errors
     /// The scaled parameters do not validate (not for a scale in [0.2, 3]).
-    pub fn set_friction(&mut self, estimate: Option<crate::estimator::Friction>) -> Result<()> {
+    pub fn set_friction(
+        &mut self,
+        estimate: Option<motodyn_control::estimator::Friction>,
+    ) -> Result<()> {
         let (mu, low) = self.settings.friction.scales(estimate);
         if (mu - self.friction.0).abs() > 0.002 {
             let mut p = self.nominal.clone();
@@ -292,7 +295,7 @@ impl<B: Bike> Mpc<B> {
         }
         let Some((x_prev, f_prev)) = &self.previous else {
             // The first step: the loop starts in a steady turn
-            // ([`crate::controller::LoopContext`]), so whatever drift the model
+            // ([`motodyn_control::controller::LoopContext`]), so whatever drift the model
             // predicts there is its error.
             if f0.iter().all(|f| f.is_finite()) {
                 self.disturbance = -f0;
@@ -406,7 +409,7 @@ impl<B: Bike> Mpc<B> {
             self.qp = Some(MpcQp::new(self.shape(), &self.data)?);
         }
         let Some(qp) = self.qp.as_mut() else {
-            return Err(crate::error::MpcError::Solver(
+            return Err(motodyn_control::error::ControlError::Solver(
                 "the QP was not built".into(),
             ));
         };
@@ -488,14 +491,20 @@ fn margined<B: Bike>(m: Mpc<B>, at_trim: f64, margin: Option<f64>, utilization: 
 /// An [`Mpc`] over any of the prediction models, behind one type.
 trait MpcStep {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision>;
-    fn set_friction(&mut self, estimate: Option<crate::estimator::Friction>) -> Result<()>;
+    fn set_friction(
+        &mut self,
+        estimate: Option<motodyn_control::estimator::Friction>,
+    ) -> Result<()>;
 }
 
 impl<B: Bike> MpcStep for Mpc<B> {
     fn step(&mut self, x: &SVector<f64, NX>, z: f64, demand: f64) -> Result<Decision> {
         Mpc::step(self, x, z, demand)
     }
-    fn set_friction(&mut self, estimate: Option<crate::estimator::Friction>) -> Result<()> {
+    fn set_friction(
+        &mut self,
+        estimate: Option<motodyn_control::estimator::Friction>,
+    ) -> Result<()> {
         Mpc::set_friction(self, estimate)
     }
 }

@@ -7,8 +7,8 @@
 //! OSQP wants large finite numbers, not infinities), then updates values in place each
 //! step with the same sparsity, warm-started from its previous solution.
 
-use crate::error::{MpcError, Result};
 use crate::qp::MpcQp;
+use motodyn_control::error::{ControlError, Result};
 use std::time::Instant;
 
 /// Outcome of one OSQP solve.
@@ -76,7 +76,7 @@ impl OsqpMirror {
             .polish(true)
             .warm_start(true);
         let problem = osqp::Problem::new(csc(&m.p), &m.q, csc(&m.a), &lower, &upper, &settings)
-            .map_err(|e| MpcError::Solver(format!("OSQP setup: {e:?}")))?;
+            .map_err(|e| ControlError::Solver(format!("OSQP setup: {e:?}")))?;
         Ok(Self {
             problem,
             lower,

@@ -35,13 +35,12 @@
 // same state or input index: range loops are the clearest form here.
 #![allow(clippy::needless_range_loop)]
 
-use crate::error::{MpcError, Result};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
+use motodyn_control::error::{ControlError, Result};
 use nalgebra::{DMatrix, DVector};
-use serde::{Deserialize, Serialize};
 
 /// Sizes and scales: fixed for the life of a solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,17 +78,7 @@ pub struct QpShape {
     pub form: QpForm,
 }
 
-/// How the QP is posed to Clarabel. Both are the same problem.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum QpForm {
-    /// States and inputs as variables, the dynamics as equality rows.
-    Sparse,
-    /// The states eliminated through the dynamics: inputs and slacks only, the
-    /// soft rows of step `k` dense in `u_0 .. u_{k-1}`.
-    #[default]
-    Condensed,
-}
+pub use motodyn_control::settings::QpForm;
 
 /// A soft constraint row on the state: `lo <= g x <= hi`, relaxed by a slack.
 #[derive(Debug, Clone, PartialEq)]
@@ -431,7 +420,7 @@ impl MpcQp {
     /// Build the pattern and the solver for `shape`, with `data` as the first values.
     ///
     /// # Errors
-    /// Dimension mismatches ([`MpcError::Dimension`]); Clarabel refusing the problem.
+    /// Dimension mismatches ([`ControlError::Dimension`]); Clarabel refusing the problem.
     pub fn new(shape: QpShape, data: &QpData) -> Result<Self> {
         check(&shape, data)?;
         let ix = Ix {
@@ -572,10 +561,10 @@ impl MpcQp {
             .iterative_refinement_enable(me.shape.refine)
             .iterative_refinement_max_iter(2)
             .build()
-            .map_err(|e| MpcError::Solver(format!("settings: {e}")))?;
+            .map_err(|e| ControlError::Solver(format!("settings: {e}")))?;
         me.solver = Some(
             DefaultSolver::new(&p, &me.q, &a, &me.b, &cones, settings)
-                .map_err(|e| MpcError::Solver(format!("setup: {e}")))?,
+                .map_err(|e| ControlError::Solver(format!("setup: {e}")))?,
         );
         Ok(me)
     }
@@ -670,9 +659,10 @@ impl MpcQp {
         self.p_pat.scatter(&self.p_vals, &mut self.p_nz);
         self.a_pat.scatter(&self.a_vals, &mut self.a_nz);
         let Some(solver) = self.solver.as_mut() else {
-            return Err(MpcError::Solver("the solver was not built".into()));
+            return Err(ControlError::Solver("the solver was not built".into()));
         };
-        let up = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
+        let up =
+            |e: clarabel::solver::DataUpdateError| ControlError::Solver(format!("update: {e}"));
         solver.update_P(&self.p_nz).map_err(up)?;
         solver.update_A(&self.a_nz).map_err(up)?;
         solver.update_q(&self.q).map_err(up)?;
@@ -1109,7 +1099,7 @@ fn check(s: &QpShape, d: &QpData) -> Result<()> {
         if expected == got {
             Ok(())
         } else {
-            Err(MpcError::Dimension {
+            Err(ControlError::Dimension {
                 what,
                 expected,
                 got,
@@ -1146,7 +1136,7 @@ fn check(s: &QpShape, d: &QpData) -> Result<()> {
     }
     for i in 0..s.nx {
         if !s.weighted[i] && d.q[i] != 0.0 {
-            return Err(MpcError::Dimension {
+            return Err(ControlError::Dimension {
                 what: "a state weight outside the weighted states",
                 expected: 0,
                 got: i,
@@ -1163,7 +1153,7 @@ fn check(s: &QpShape, d: &QpData) -> Result<()> {
         dim("output-cost gradient", s.nx, o.g.len())?;
     }
     if s.n == 0 {
-        return Err(MpcError::Dimension {
+        return Err(ControlError::Dimension {
             what: "horizon",
             expected: 1,
             got: 0,

@@ -10,12 +10,12 @@
 //!   braking (braking starts at 5 s), where the rider alone holds, without its
 //!   model-error estimate; with it, it holds.
 
+use motodyn_control::closed_loop::{ClosedLoopRun, run_with};
+use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::scenario::{Belief, Scenario};
 use motodyn_model::{ModelKind, Params};
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::{ClosedLoopRun, run_with};
-use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
-use motodyn_mpc::settings::MpcSettings;
 
 fn same(a: &ClosedLoopRun, b: &ClosedLoopRun) {
     assert_eq!(a.samples.len(), b.samples.len());
@@ -257,7 +257,7 @@ fn a_turn_the_nominal_model_cannot_hold_raises_the_believed_friction() {
         )
         .is_ok()
     };
-    let least = k / motodyn_mpc::closed_loop::RAISED_FRICTION_MARGIN;
+    let least = k / motodyn_control::closed_loop::RAISED_FRICTION_MARGIN;
     assert!(
         !holds(1.0) && holds(least) && !holds(least / 1.002),
         "least {least}"
@@ -313,8 +313,8 @@ fn the_belief_scales_mass_and_cornering_stiffness_and_bad_ones_name_the_field() 
 
 #[test]
 fn the_mpc_weighs_a_friction_estimate_by_what_it_knows() {
-    use motodyn_mpc::estimator::Friction;
-    let f = motodyn_mpc::settings::FrictionUse::default();
+    use motodyn_control::estimator::Friction;
+    let f = motodyn_control::settings::FrictionUse::default();
     assert_eq!(f.scales(None), (1.0, 1.0));
     // A certain estimate is used as it is.
     let (mu, low) = f.scales(Some(Friction {
@@ -341,7 +341,7 @@ fn the_mpc_weighs_a_friction_estimate_by_what_it_knows() {
         "{mu} {low}"
     );
     // Ignored when told to.
-    let off = motodyn_mpc::settings::FrictionUse {
+    let off = motodyn_control::settings::FrictionUse {
         use_estimate: false,
         ..f
     };

@@ -5,15 +5,15 @@
 //! and their clamps, errors. The numbers of the built-in controllers as they were
 //! before the loop became generic over the trait.
 
+use motodyn_control::ControlError;
+use motodyn_control::closed_loop::{ClosedLoopRun, run};
+use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+use motodyn_control::lqr::Schedule;
+use motodyn_control::settings::MpcSettings;
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
-use motodyn_mpc::MpcError;
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::closed_loop::{ClosedLoopRun, run};
-use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
-use motodyn_mpc::lqr::Schedule;
 use motodyn_mpc::qp::QpForm;
-use motodyn_mpc::settings::MpcSettings;
 
 fn run_kind(s: &Scenario, plant: ModelKind, k: ControllerKind) -> ClosedLoopRun {
     run(s, plant, &mut k.build()).unwrap()
@@ -272,11 +272,11 @@ fn a_failing_controller_is_an_error_naming_it_and_the_time() {
     let mut s = Scenario::reference();
     s.run.t_end = 0.2;
     let e = run(&s, ModelKind::S3, &mut Broken("no_reset")).unwrap_err();
-    assert!(matches!(e, MpcError::ControllerReset { .. }), "{e}");
+    assert!(matches!(e, ControlError::ControllerReset { .. }), "{e}");
     assert!(e.to_string().contains("no_reset") && e.to_string().contains("cannot design"));
     let e = run(&s, ModelKind::S3, &mut Broken("nan")).unwrap_err();
     match &e {
-        MpcError::BadCommand {
+        ControlError::BadCommand {
             controller,
             t,
             what,
@@ -288,7 +288,7 @@ fn a_failing_controller_is_an_error_naming_it_and_the_time() {
         other => panic!("{other}"),
     }
     let e = run(&s, ModelKind::S3, &mut Broken("fails")).unwrap_err();
-    assert!(matches!(e, MpcError::ControllerStep { .. }), "{e}");
+    assert!(matches!(e, ControlError::ControllerStep { .. }), "{e}");
     assert!(
         e.to_string().contains("fails") && e.to_string().contains("solver gave up"),
         "{e}"
@@ -350,7 +350,7 @@ fn lqr_runs_ten_seconds_on_s3_and_s() {
 
 #[test]
 fn bad_controller_files_name_the_field() {
-    let text = motodyn_mpc::settings::MPC_TOML;
+    let text = motodyn_control::settings::MPC_TOML;
     let e = MpcSettings::from_toml_str(&text.replace("horizon = 10", "horizn = 10"), "c.toml")
         .unwrap_err();
     assert!(
@@ -389,7 +389,7 @@ fn bad_controller_files_name_the_field() {
     ] {
         assert!(text.contains(from), "{from}");
         match MpcSettings::from_toml_str(&text.replacen(from, to, 1), "c.toml").map_err(root) {
-            Err(MpcError::InvalidSetting { field: f, .. }) => assert_eq!(f, field),
+            Err(ControlError::InvalidSetting { field: f, .. }) => assert_eq!(f, field),
             other => panic!("{to}: {other:?}"),
         }
     }
@@ -403,7 +403,9 @@ fn bad_controller_files_name_the_field() {
     match MpcSettings::from_toml_str(&format!("{ekf}friction_walk = -0.1\n"), "c.toml")
         .map_err(root)
     {
-        Err(MpcError::InvalidSetting { field, .. }) => assert_eq!(field, "estimator.friction_walk"),
+        Err(ControlError::InvalidSetting { field, .. }) => {
+            assert_eq!(field, "estimator.friction_walk")
+        }
         other => panic!("{other:?}"),
     }
     let e = MpcSettings::from_toml_str(&format!("{ekf}frction_walk = 0.1\n"), "c.toml")
@@ -455,10 +457,10 @@ fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
 }
 
 /// The error out of the file it was met in (and the message names the file).
-fn root(e: MpcError) -> MpcError {
+fn root(e: ControlError) -> ControlError {
     assert!(e.to_string().starts_with("controller file c.toml: "), "{e}");
     match e {
-        MpcError::InFile { source, .. } => *source,
+        ControlError::InFile { source, .. } => *source,
         other => other,
     }
 }

@@ -28,12 +28,12 @@
 //! friction 1.2, mass 1.1 and stiffness 1.2 at 40 m/s and 40 deg the roll left
 //! the rider's by 46 deg.
 
+use motodyn_control::settings::{EstimatorKind, MpcSettings};
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::{Belief, Scenario};
 use motodyn_model::sensors::{Preset, SensorsSection};
 use motodyn_model::state::{PHI, Y1};
 use motodyn_mpc::builtin::ControllerKind;
-use motodyn_mpc::settings::{EstimatorKind, MpcSettings};
 
 /// (friction, mass, cornering stiffness) scales of the belief.
 fn belief_errors() -> Vec<(f64, f64, f64)> {

@@ -4,13 +4,13 @@
 //! per thread: the test harness's own threads allocate too (a count of all
 //! threads once read 5 against 1 in a clean CI run).
 
+use motodyn_control::prediction::Prediction;
+use motodyn_control::settings::MpcSettings;
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::{Params, S3};
 use motodyn_mpc::mpc::Mpc;
-use motodyn_mpc::prediction::Prediction;
 use motodyn_mpc::qp::{MpcQp, QpData, QpForm, QpShape, SoftRow};
-use motodyn_mpc::settings::MpcSettings;
 use nalgebra::{DMatrix, DVector};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -2,7 +2,7 @@
 //! solution, KKT conditions with active bounds, feasibility through slacks, and
 //! typed errors for mismatched dimensions.
 
-use motodyn_mpc::MpcError;
+use motodyn_control::ControlError;
 use motodyn_mpc::qp::{MpcQp, OutputCost, QpData, QpForm, QpShape, SoftRow};
 use nalgebra::{DMatrix, DVector};
 
@@ -187,7 +187,7 @@ fn mismatched_dimensions(form: QpForm) {
     let mut bad = d.clone();
     bad.ad = DMatrix::zeros(3, 3);
     match MpcQp::new(shape(5, 0, 1e-8, form), &bad) {
-        Err(MpcError::Dimension {
+        Err(ControlError::Dimension {
             what,
             expected,
             got,
@@ -201,7 +201,7 @@ fn mismatched_dimensions(form: QpForm) {
     bad.u_lo = vec![];
     assert!(matches!(
         qp.solve(&bad),
-        Err(MpcError::Dimension {
+        Err(ControlError::Dimension {
             what: "input lower bounds",
             ..
         })
@@ -215,14 +215,14 @@ fn mismatched_dimensions(form: QpForm) {
     }];
     assert!(matches!(
         qp.solve(&bad),
-        Err(MpcError::Dimension {
+        Err(ControlError::Dimension {
             what: "soft rows",
             ..
         })
     ));
     assert!(matches!(
         MpcQp::new(shape(0, 0, 1e-8, form), &data([1.0, 0.0], 1.0, vec![])),
-        Err(MpcError::Dimension {
+        Err(ControlError::Dimension {
             what: "horizon",
             ..
         })
@@ -235,13 +235,13 @@ fn mismatched_dimensions(form: QpForm) {
 /// off it where the soft rows bind.
 #[test]
 fn the_sparse_and_condensed_forms_give_the_same_solution() {
+    use motodyn_control::prediction::Prediction;
+    use motodyn_control::settings::MpcSettings;
     use motodyn_linearize::trim::{TrimOptions, steady_turn};
     use motodyn_model::scenario::Scenario;
     use motodyn_model::state::{DELTAD, PHI, PHID, THRD, X1};
     use motodyn_model::{Params, S3};
     use motodyn_mpc::mpc::Mpc;
-    use motodyn_mpc::prediction::Prediction;
-    use motodyn_mpc::settings::MpcSettings;
 
     let s = Scenario::reference();
     let bike = S3::new(Params::default()).unwrap();
@@ -296,7 +296,7 @@ fn the_sparse_and_condensed_forms_give_the_same_solution() {
             // The cost is flat to 1e-11 along some input directions: the plans agree
             // to 1e-4 of the inputs' scales (0.01 N m of brake, 0.001 N m of steer).
             for i in 0..2 {
-                let scale = motodyn_mpc::prediction::V_SCALE[i];
+                let scale = motodyn_control::prediction::V_SCALE[i];
                 let (ua, ub) = (pa.u[k][i], pb.u[k][i]);
                 assert!(
                     (ua - ub).abs() < 1e-4 * scale,
@@ -304,7 +304,7 @@ fn the_sparse_and_condensed_forms_give_the_same_solution() {
                 );
             }
             for i in 0..pa.x[k].len() {
-                let scale = motodyn_mpc::prediction::XA_SCALE[i];
+                let scale = motodyn_control::prediction::XA_SCALE[i];
                 assert!(
                     (pa.x[k][i] - pb.x[k][i]).abs() < 1e-4 * scale,
                     "state {i} step {k}: {} vs {}",
@@ -326,7 +326,7 @@ fn the_sparse_and_condensed_forms_give_the_same_solution() {
 /// The cost of a solution in the sparse problem `m`, and its largest constraint
 /// violation (equalities either way, inequalities `A z <= b`), in scaled units.
 fn sparse_cost(m: &motodyn_mpc::qp::QpMatrices, p: &motodyn_mpc::qp::QpSolution) -> (f64, f64) {
-    use motodyn_mpc::prediction::{V_SCALE, XA_SCALE};
+    use motodyn_control::prediction::{V_SCALE, XA_SCALE};
     let mut z = vec![];
     for k in 0..p.u.len() {
         z.extend((0..2).map(|i| p.u[k][i] / V_SCALE[i]));

@@ -3,13 +3,13 @@
 //! returns ([`Command`]).
 //!
 //! The built-in controllers ([`crate::baselines::Rider`],
-//! [`crate::baselines::FixedCap`], [`crate::mpc::MpcController`],
-//! [`crate::lqr::LqrController`]) are ordinary implementations; a user's
+//! [`crate::baselines::FixedCap`], [`crate::lqr::LqrController`] and, in
+//! `motodyn-mpc`, `MpcController`) are ordinary implementations; a user's
 //! controller is written the same way, outside this crate, and run by
 //! [`crate::closed_loop::run`]:
 //!
 //! ```
-//! use motodyn_mpc::controller::{Command, Controller, ControllerError, LoopContext, Observation};
+//! use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
 //!
 //! /// Never more than 100 N m of rear brake.
 //! struct Cap100;

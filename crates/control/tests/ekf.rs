@@ -2,16 +2,16 @@
 //! the steady-state covariance of the filter's Riccati equation; on the bike,
 //! with production sensors, its estimate follows the truth.
 
+use motodyn_control::baselines::Rider;
+use motodyn_control::closed_loop::{ClosedLoopRun, run_believing};
+use motodyn_control::ekf::{Ekf, kalman_correct, kalman_predict};
+use motodyn_control::estimator::Knowledge;
+use motodyn_control::riccati::solve_dare;
+use motodyn_control::settings::{EstimatorKind, EstimatorSettings};
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::{Belief, Scenario};
 use motodyn_model::sensors::{Preset, SensorsSection};
 use motodyn_model::state::*;
-use motodyn_mpc::baselines::Rider;
-use motodyn_mpc::closed_loop::{ClosedLoopRun, run_believing};
-use motodyn_mpc::ekf::{Ekf, kalman_correct, kalman_predict};
-use motodyn_mpc::estimator::Knowledge;
-use motodyn_mpc::riccati::solve_dare;
-use motodyn_mpc::settings::{EstimatorKind, EstimatorSettings};
 use nalgebra::{DMatrix, SMatrix, SVector};
 
 #[test]

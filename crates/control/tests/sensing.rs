@@ -5,16 +5,16 @@
 //! refused before the run; a warm-up reads the plant in its turn before the
 //! run, continuous into it.
 
+use motodyn_control::ControlError;
+use motodyn_control::baselines::Rider;
+use motodyn_control::closed_loop::{ClosedLoopRun, run_believing};
+use motodyn_control::controller::{ControllerError, LoopContext};
+use motodyn_control::estimator::{Estimate, Estimator, Knowledge};
+use motodyn_control::sensing::{Reading, Value};
 use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_model::sensors::{Preset, SensorsSection};
 use motodyn_model::state::*;
-use motodyn_mpc::MpcError;
-use motodyn_mpc::baselines::Rider;
-use motodyn_mpc::closed_loop::{ClosedLoopRun, run_believing};
-use motodyn_mpc::controller::{ControllerError, LoopContext};
-use motodyn_mpc::estimator::{Estimate, Estimator, Knowledge};
-use motodyn_mpc::sensing::{Reading, Value};
 
 /// Keeps every reading with the step time it arrived at; estimates the
 /// believed trim (or NaN from `nan_at` on).
@@ -63,7 +63,7 @@ fn with_warm_up(seed: u64, t_end: f64, warm_up: f64) -> Scenario {
     s
 }
 
-fn record(s: &Scenario, rec: &mut Recorder) -> Result<ClosedLoopRun, MpcError> {
+fn record(s: &Scenario, rec: &mut Recorder) -> Result<ClosedLoopRun, ControlError> {
     let p = s.load_params().unwrap();
     run_believing(
         s,
@@ -163,7 +163,7 @@ fn an_estimator_that_returns_nan_stops_the_run_naming_it_and_the_time() {
     };
     let e = record(&production(1, 1.0), &mut rec).unwrap_err();
     match &e {
-        MpcError::Estimator { estimator, t, .. } => {
+        ControlError::Estimator { estimator, t, .. } => {
             assert_eq!(estimator, "recorder");
             assert!((t - 0.25).abs() < 1e-9, "{t}");
         }

@@ -5,11 +5,11 @@
 //! differences, on S3, S2 and S, at states off the trim, past the steering lock
 //! and near a locked rear wheel (where the guard's tanh bends).
 
+use motodyn_control::prediction::{NV, NXA, Prediction, Z};
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_model::{Bike, Params, S, S2, S3};
-use motodyn_mpc::prediction::{NV, NXA, Prediction, Z};
 use nalgebra::SVector;
 
 /// A deterministic spread of numbers in [-1, 1] (splitmix64).

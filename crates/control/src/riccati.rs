@@ -18,7 +18,7 @@
 //! `tests/riccati.rs`: the residual, the limit of the finite-horizon recursion,
 //! the closed-loop spectrum and the DAREX example 1 with its closed-form solution.
 
-use crate::error::{MpcError, Result};
+use crate::error::{ControlError, Result};
 use nalgebra::DMatrix;
 
 /// A solution of the DARE.
@@ -34,8 +34,8 @@ pub struct Dare {
     pub residual: f64,
 }
 
-fn fail(reason: String) -> MpcError {
-    MpcError::Riccati { reason }
+fn fail(reason: String) -> ControlError {
+    ControlError::Riccati { reason }
 }
 
 fn symmetrize(m: &mut DMatrix<f64>) {
@@ -67,7 +67,7 @@ pub fn residual(
 /// Solve the DARE of `x+ = A x + B u` with cost `sum x'Qx + u'Ru`.
 ///
 /// # Errors
-/// [`MpcError::Dimension`] for sizes that do not fit, [`MpcError::Riccati`] when
+/// [`ControlError::Dimension`] for sizes that do not fit, [`ControlError::Riccati`] when
 /// `R` is not positive definite, a doubling pass is singular, the passes do not
 /// converge (no stabilizing solution: `(A, B)` not stabilizable or `(A, Q)` not
 /// detectable), or the entries are not finite.
@@ -87,7 +87,7 @@ pub fn solve_dare(
         ("R columns", r.ncols(), m),
     ] {
         if got != expected {
-            return Err(MpcError::Dimension {
+            return Err(ControlError::Dimension {
                 what,
                 expected,
                 got,

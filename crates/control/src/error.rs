@@ -1,10 +1,10 @@
-//! Errors of the MPC crate.
+//! Errors of the closed loop and the controllers (this crate's and `motodyn-mpc`'s).
 
 use thiserror::Error;
 
 /// What can go wrong building or running the controller.
 #[derive(Debug, Error)]
-pub enum MpcError {
+pub enum ControlError {
     /// A vector or matrix of the wrong size.
     #[error("{what}: expected {expected}, got {got}")]
     Dimension {
@@ -35,7 +35,7 @@ pub enum MpcError {
         path: String,
         /// The error.
         #[source]
-        source: Box<MpcError>,
+        source: Box<ControlError>,
     },
     /// A controller file could not be read.
     #[error("cannot read controller file {path}: {source}")]
@@ -127,4 +127,4 @@ pub enum MpcError {
 }
 
 /// Result alias.
-pub type Result<T, E = MpcError> = std::result::Result<T, E>;
+pub type Result<T, E = ControlError> = std::result::Result<T, E>;

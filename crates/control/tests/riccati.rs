@@ -2,15 +2,15 @@
 //! form, random systems against the finite-horizon recursion, the LQR of the
 //! lowside, and the errors.
 
+use motodyn_control::ControlError;
+use motodyn_control::lqr::design;
+use motodyn_control::prediction::{NXA, Prediction};
+use motodyn_control::riccati::{recursion, residual, solve_dare};
+use motodyn_control::settings::MpcSettings;
 use motodyn_linearize::trim::{TrimOptions, steady_turn};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::NX;
 use motodyn_model::{Params, S3};
-use motodyn_mpc::MpcError;
-use motodyn_mpc::lqr::design;
-use motodyn_mpc::prediction::{NXA, Prediction};
-use motodyn_mpc::riccati::{recursion, residual, solve_dare};
-use motodyn_mpc::settings::MpcSettings;
 use nalgebra::{DMatrix, SVector};
 
 fn spectral_radius(m: &DMatrix<f64>) -> f64 {
@@ -119,23 +119,23 @@ fn riccati_errors_say_why() {
     // The unstable mode cannot be reached by the input: no stabilizing solution.
     let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
     match solve_dare(&a, &b, &q, &r) {
-        Err(MpcError::Riccati { reason }) => assert!(reason.contains("stabiliz"), "{reason}"),
+        Err(ControlError::Riccati { reason }) => assert!(reason.contains("stabiliz"), "{reason}"),
         other => panic!("{other:?}"),
     }
     let b = DMatrix::from_row_slice(2, 1, &[1.0, 1.0]);
     let r_bad = DMatrix::from_element(1, 1, -1.0);
     match solve_dare(&a, &b, &q, &r_bad) {
-        Err(MpcError::Riccati { reason }) => assert!(reason.contains("R is not"), "{reason}"),
+        Err(ControlError::Riccati { reason }) => assert!(reason.contains("R is not"), "{reason}"),
         other => panic!("{other:?}"),
     }
     match solve_dare(&a, &b, &DMatrix::identity(3, 3), &r) {
-        Err(MpcError::Dimension { what, .. }) => assert_eq!(what, "Q rows"),
+        Err(ControlError::Dimension { what, .. }) => assert_eq!(what, "Q rows"),
         other => panic!("{other:?}"),
     }
     let mut a_nan = a.clone();
     a_nan[(0, 1)] = f64::NAN;
     assert!(matches!(
         solve_dare(&a_nan, &b, &q, &r),
-        Err(MpcError::Riccati { .. })
+        Err(ControlError::Riccati { .. })
     ));
 }

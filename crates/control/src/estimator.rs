@@ -13,9 +13,9 @@
 //! user's controller is, outside this crate:
 //!
 //! ```
-//! use motodyn_mpc::controller::{ControllerError, LoopContext};
-//! use motodyn_mpc::estimator::{Estimate, Estimator};
-//! use motodyn_mpc::sensing::{Reading, Value};
+//! use motodyn_control::controller::{ControllerError, LoopContext};
+//! use motodyn_control::estimator::{Estimate, Estimator};
+//! use motodyn_control::sensing::{Reading, Value};
 //!
 //! /// The believed turn, with roll rate and wheel spins from the sensors.
 //! #[derive(Default)]

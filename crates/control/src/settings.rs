@@ -1,11 +1,13 @@
 //! Controller settings: a TOML file beside the scenario (`scenarios/mpc.toml`),
-//! unknown keys rejected, every value validated.
+//! unknown keys rejected, every value validated. One file serves the
+//! model-based controllers and the filter: the MPC (`motodyn-mpc`) reads all
+//! of it, the LQR ([`crate::lqr`]) its rate, prediction model and tolerances,
+//! the EKF ([`crate::ekf`]) its `[estimator]` section.
 //!
 //! Weights are given as tolerances: a cost term `((value - reference) / tol)^2`,
 //! so a tolerance says how large a deviation costs as much as one unit.
 
-use crate::error::{MpcError, Result};
-use crate::qp::QpForm;
+use crate::error::{ControlError, Result};
 use motodyn_model::ModelKind;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -300,8 +302,8 @@ pub struct Bounds {
     pub slack_quadratic: f64,
 }
 
-fn bad(field: &'static str, value: f64, rule: &'static str) -> MpcError {
-    MpcError::InvalidSetting { field, value, rule }
+fn bad(field: &'static str, value: f64, rule: &'static str) -> ControlError {
+    ControlError::InvalidSetting { field, value, rule }
 }
 
 fn positive(field: &'static str, v: f64) -> Result<()> {
@@ -323,13 +325,13 @@ impl MpcSettings {
     /// Parse and validate.
     ///
     /// # Errors
-    /// [`MpcError::Parse`] (with the key and line), [`MpcError::InvalidSetting`].
+    /// [`ControlError::Parse`] (with the key and line), [`ControlError::InvalidSetting`].
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
-        let s: MpcSettings = toml::from_str(text).map_err(|e| MpcError::Parse {
+        let s: MpcSettings = toml::from_str(text).map_err(|e| ControlError::Parse {
             path: origin.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        s.validate().map_err(|e| MpcError::InFile {
+        s.validate().map_err(|e| ControlError::InFile {
             path: origin.to_string(),
             source: Box::new(e),
         })?;
@@ -339,10 +341,10 @@ impl MpcSettings {
     /// Read a file.
     ///
     /// # Errors
-    /// As [`MpcSettings::from_toml_str`], plus [`MpcError::Io`].
+    /// As [`MpcSettings::from_toml_str`], plus [`ControlError::Io`].
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| MpcError::Io {
+        let text = std::fs::read_to_string(path).map_err(|source| ControlError::Io {
             path: path.display().to_string(),
             source,
         })?;
@@ -357,7 +359,7 @@ impl MpcSettings {
     /// Check every rule.
     ///
     /// # Errors
-    /// [`MpcError::InvalidSetting`] naming the field.
+    /// [`ControlError::InvalidSetting`] naming the field.
     pub fn validate(&self) -> Result<()> {
         let m = &self.mpc;
         // An ECU's rate: 1 Hz to 1 kHz (the shipped one is 100 Hz; 1 MHz took
@@ -473,4 +475,16 @@ impl MpcSettings {
     pub fn period(&self) -> f64 {
         1.0 / self.mpc.rate_hz
     }
+}
+
+/// How the QP is posed to Clarabel. Both are the same problem.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QpForm {
+    /// States and inputs as variables, the dynamics as equality rows.
+    Sparse,
+    /// The states eliminated through the dynamics: inputs and slacks only, the
+    /// soft rows of step `k` dense in `u_0 .. u_{k-1}`.
+    #[default]
+    Condensed,
 }

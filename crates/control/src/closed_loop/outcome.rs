@@ -1,0 +1,167 @@
+//! What a closed-loop run returns: its samples, the solver's figures, the
+//! clamps, the verdict.
+
+use crate::estimator::Estimate;
+use motodyn_linearize::trim::TurnTrim;
+use motodyn_model::sensors::SensorSuite;
+use motodyn_model::state::*;
+use nalgebra::SVector;
+use std::collections::BTreeMap;
+
+/// One control-period sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Plant state.
+    pub x: SVector<f64, NX>,
+    /// Pose `[psi, X, Y]`.
+    pub pose: [f64; 3],
+    /// The rider's integral of `phi - phi_t` (rad s).
+    pub z: f64,
+    /// Rider's brake demand (N m).
+    pub trw_demand: f64,
+    /// Applied rear torque (N m), after the guard.
+    pub trw_applied: f64,
+    /// Added steering torque (N m).
+    pub tau_add: f64,
+    /// Total steering torque (N m).
+    pub tau: f64,
+    /// Plant signals (`motodyn_model::models::SIGNAL_NAMES`).
+    pub signals: Vec<f64>,
+    /// What the estimator told the controller at this step (`None` with the
+    /// full state).
+    pub estimate: Option<Estimate>,
+}
+
+/// Figures of a controller's solver, aggregated over the run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SolverStats {
+    /// Per-step solve times (s).
+    pub solve_times: Vec<f64>,
+    /// Per-step iterations.
+    pub iterations: Vec<u32>,
+    /// Status counts.
+    pub statuses: BTreeMap<String, usize>,
+    /// Fallbacks used.
+    pub fallbacks: usize,
+}
+
+/// How often the loop clamped a command, per rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Clamps {
+    /// Brake commands outside `[demand, 0]` (more brake than the rider, or drive).
+    pub brake: usize,
+    /// `|tau_add|` above the scenario's `actuators.tau_add_max`.
+    pub tau_add: usize,
+    /// `tau_add` changing faster than `actuators.tau_add_rate_max`.
+    pub tau_add_rate: usize,
+}
+
+impl Clamps {
+    /// All clamps.
+    pub fn total(&self) -> usize {
+        self.brake + self.tau_add + self.tau_add_rate
+    }
+}
+
+/// A closed-loop run.
+#[derive(Debug, Clone)]
+pub struct ClosedLoopRun {
+    /// The longitudinal slip at which the plant's rear tyre force peaks (its
+    /// magic formula; null without an interior peak).
+    pub rear_peak_slip: Option<f64>,
+    /// Largest |phi - the turn's roll| (rad).
+    pub max_roll_deviation: f64,
+    /// |phi - the turn's roll| at the end (rad).
+    pub end_roll_deviation: f64,
+    /// No fall, but the roll left the turn's by more than the scenario's
+    /// `run.max_roll_deviation`, or did not come back within 5 deg of it by the
+    /// end.
+    pub near_fall: bool,
+    /// Plant model name.
+    pub plant: &'static str,
+    /// Controller name.
+    pub controller: String,
+    /// The plant's turn.
+    pub trim: TurnTrim,
+    /// What the controller's nominal parameters were: `"plant"` (the plant's
+    /// own: the scenario has no `[controller]` section) or the parameter set it
+    /// names ([`Scenario::nominal_label`](motodyn_model::scenario::Scenario::nominal_label)).
+    pub nominal: String,
+    /// The friction scale the controller assumed (1 when it knew the plant's),
+    /// raised where its model could not hold the turn (see `LoopContext::trim`).
+    pub nominal_road_friction: f64,
+    /// What it read: `"full_state"` or `"sensors"`.
+    pub information: &'static str,
+    /// Its estimator: `"truth"` with the full state.
+    pub estimator: String,
+    /// The plant's friction as a scale on the controller's nominal one (1 when
+    /// it knows the road): what a friction estimate should find.
+    pub true_friction_scale: f64,
+    /// The sensors of the run (`None`: ideal, the true states).
+    pub sensors: Option<SensorSuite>,
+    /// The control period (s).
+    pub period: f64,
+    /// Samples at the control rate (and the fall).
+    pub samples: Vec<Sample>,
+    /// Fall time (s), if it fell.
+    pub fall_time: Option<f64>,
+    /// Per-step controller times (s), measured by the loop around `step`.
+    pub step_times: Vec<f64>,
+    /// Per-step estimator times (s), measured around `update` (empty with the
+    /// full state).
+    pub estimator_times: Vec<f64>,
+    /// The controller's solver figures, if it reported any.
+    pub solver: Option<SolverStats>,
+    /// Commands the loop clamped.
+    pub clamps: Clamps,
+    /// Wall time of the trim and the closed loop (s), without output writing.
+    pub compute_s: f64,
+}
+
+impl ClosedLoopRun {
+    /// The bike stayed up: no fall and no near fall.
+    pub fn held(&self) -> bool {
+        self.fall_time.is_none() && !self.near_fall
+    }
+
+    /// When the rider's brake demand first became nonzero (s), if it did.
+    pub fn brake_onset(&self) -> Option<f64> {
+        self.samples
+            .iter()
+            .find(|s| s.trw_demand < 0.0)
+            .map(|s| s.t)
+    }
+
+    /// It fell before the rider started braking (or without any braking).
+    pub fn fell_before_braking(&self) -> bool {
+        match (self.fall_time, self.brake_onset()) {
+            (Some(f), Some(b)) => f < b,
+            (Some(_), None) => true,
+            (None, _) => false,
+        }
+    }
+
+    /// Applied over demanded brake impulse between `from` and `to` (s), trapezoidal
+    /// over the samples.
+    pub fn brake_impulse_ratio(&self, from: f64, to: f64) -> Option<f64> {
+        let mut num = 0.0;
+        let mut den = 0.0;
+        for w in self.samples.windows(2) {
+            let (a, b) = (&w[0], &w[1]);
+            if b.t <= from || a.t >= to {
+                continue;
+            }
+            let dt = b.t - a.t;
+            num += 0.5 * (a.trw_applied + b.trw_applied) * dt;
+            den += 0.5 * (a.trw_demand + b.trw_demand) * dt;
+        }
+        (den.abs() > 0.0).then(|| num / den)
+    }
+
+    /// Largest |value| of a function of the samples.
+    pub fn peak(&self, f: impl Fn(&Sample) -> f64) -> f64 {
+        self.samples.iter().map(|s| f(s).abs()).fold(0.0, f64::max)
+    }
+}

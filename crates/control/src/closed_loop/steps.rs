@@ -1,0 +1,552 @@
+//! The closed loop's steps, in the order it runs them: [`Loop::prepare`],
+//! [`Loop::warm_up`], [`Loop::step`] (read, estimate, decide, enforce,
+//! [`Loop::record`], [`Loop::ride`] the period) until the run's end or a fall,
+//! [`Loop::finish`].
+
+use super::nominal_trim;
+use super::outcome::{Clamps, ClosedLoopRun, Sample, SolverStats};
+use super::plant::PlantLaw;
+use crate::controller::{Controller, ControllerError, DEFAULT_PERIOD, LoopContext, Observation};
+use crate::error::{ControlError, Result};
+use crate::estimator::{Estimate, Estimator, Knowledge};
+use crate::sensing::{AtSample, Reading, SensorSim};
+use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
+use motodyn_model::laws::RiderLaw;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::sensors::SensorSuite;
+use motodyn_model::simulate::{InputLaw, Integrator, Outcome, Settings, simulate};
+use motodyn_model::state::*;
+use motodyn_model::{Bike, ModelError, ModelKind, Params};
+use nalgebra::SVector;
+use std::time::Instant;
+
+/// The loop on plant `plant` (of class `kind`): prepare, warm up, the control
+/// steps, finish.
+pub(super) fn run_on<P: Bike, C: Controller + ?Sized>(
+    scenario: &Scenario,
+    plant: (ModelKind, &P),
+    params: (&Params, &Params),
+    controller: &mut C,
+    knowledge: Knowledge<'_>,
+) -> Result<ClosedLoopRun> {
+    let mut run = Loop::prepare(scenario, plant, params, controller, knowledge)?;
+    run.warm_up()?;
+    for _ in 0..run.n_steps {
+        if run.step()? == Flow::Ended {
+            break;
+        }
+    }
+    Ok(run.finish())
+}
+
+/// Whether the run goes on after a control step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Flow {
+    /// The next control step follows.
+    Continue,
+    /// The bike fell (or the integrator returned nothing): the run ends.
+    Ended,
+}
+
+/// A closed-loop run under way: what was prepared, the plant's state, what has
+/// been recorded.
+struct Loop<'a, 'k, P: Bike, C: Controller + ?Sized> {
+    scenario: &'a Scenario,
+    plant: &'a P,
+    truth: &'a Params,
+    controller: &'a mut C,
+    knowledge: Knowledge<'k>,
+    started: Instant,
+    /// The controller's name, and its estimator's.
+    name: String,
+    estimator_name: String,
+    information: &'static str,
+    /// The friction scale of the nominal parameters as given, and as told
+    /// (raised where the believed model could not hold the turn).
+    nominal_given_dx: f64,
+    nominal_dx: f64,
+    suite: Option<SensorSuite>,
+    sensors: Option<SensorSim>,
+    /// The plant's own turn: the run starts there, the rider regulates about it.
+    trim: TurnTrim,
+    warm_up: f64,
+    period: f64,
+    n_steps: usize,
+    /// `(|tau_add| bound, its change per period)`.
+    limits: (f64, f64),
+    /// The plant's integrator settings over one period.
+    settings: Settings,
+    /// The input law of the current period: rider, lock, guard, the command.
+    law: PlantLaw,
+    // The plant's state.
+    t: f64,
+    x: SVector<f64, NX>,
+    pose: [f64; 3],
+    z: f64,
+    steps_used: usize,
+    // What is recorded.
+    readings: Vec<Reading>,
+    last_estimate: Option<Estimate>,
+    samples: Vec<Sample>,
+    fall_time: Option<f64>,
+    step_times: Vec<f64>,
+    estimator_times: Vec<f64>,
+    solver: Option<SolverStats>,
+    clamps: Clamps,
+}
+
+impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
+    /// The plant's turn, the sensors, the controller's belief and period, the
+    /// controller and the estimator reset, the integrator's settings.
+    fn prepare(
+        scenario: &'a Scenario,
+        (kind, plant): (ModelKind, &'a P),
+        (truth, nominal): (&'a Params, &'a Params),
+        controller: &'a mut C,
+        mut knowledge: Knowledge<'k>,
+    ) -> Result<Self> {
+        let started = Instant::now();
+        let suite = match &scenario.sensors {
+            Some(s) => s.resolve(truth)?,
+            None => None,
+        };
+        if suite.is_none() && matches!(knowledge, Knowledge::Estimated(_)) {
+            return Err(ControlError::InvalidSetting {
+                field: "sensors.preset",
+                value: f64::NAN,
+                rule: "an estimator needs sensors: [sensors] preset = \"production\"",
+            });
+        }
+        let trim = steady_turn(
+            plant,
+            scenario.turn.speed,
+            scenario.turn.roll,
+            &TrimOptions::default(),
+        )?;
+        // An estimator's sensors start before the run, on the plant in its turn
+        // (the warm-up), with the wheels' angles continuous at 0.
+        let warm_up = match (&suite, &knowledge) {
+            (Some(s), Knowledge::Estimated(_)) => s.warm_up,
+            _ => 0.0,
+        };
+        let sensors = suite.as_ref().map(|s| {
+            let sim = SensorSim::new(s, truth.loads.g);
+            if warm_up > 0.0 {
+                sim.starting_at(-warm_up, [-warm_up * trim.x[THRD], -warm_up * trim.x[THFD]])
+            } else {
+                sim
+            }
+        });
+        let nominal_given_dx = nominal.magic_formula.dx;
+        let (believed, raised) = nominal_trim((kind, plant), nominal, scenario, &trim)?;
+        let nominal = raised.as_ref().unwrap_or(nominal);
+        let name = controller.name().to_string();
+        let period = controller.period().unwrap_or(DEFAULT_PERIOD);
+        // At least 0.1 ms: a faster controller is not what a motorcycle runs, and
+        // t_end / period steps must fit in memory.
+        if !(period.is_finite() && period >= 1e-4 && period <= scenario.run.t_end) {
+            return Err(ControlError::ControllerReset {
+                controller: name,
+                source: format!(
+                    "control period must be at least 1e-4 s (10 kHz) and within run.t_end, got {period:e} s"
+                )
+                .into(),
+            });
+        }
+        let ctx = LoopContext {
+            plant: kind,
+            params: nominal,
+            trim: &believed,
+            scenario,
+            period,
+            sensors: suite.as_ref(),
+            gyro_calibration: sensors.as_ref().and_then(SensorSim::gyro_calibration),
+            readings_from: -warm_up,
+        };
+        controller
+            .reset(&ctx)
+            .map_err(|source| ControlError::ControllerReset {
+                controller: name.clone(),
+                source,
+            })?;
+        let information = knowledge.information();
+        let estimator_name = knowledge.estimator();
+        if let Knowledge::Estimated(e) = &mut knowledge {
+            e.reset(&ctx).map_err(|source| ControlError::Estimator {
+                estimator: estimator_name.clone(),
+                t: 0.0,
+                source,
+            })?;
+        }
+        let act = ctx.actuators();
+        let (rtol, atol, h_max) = match scenario.settings().integrator {
+            Integrator::Dopri5 { rtol, atol, h_max } => (rtol, atol, h_max),
+            Integrator::Rk4 { h } => (1e-9, 1e-9, h),
+        };
+        let settings = Settings {
+            integrator: Integrator::Dopri5 {
+                rtol,
+                atol,
+                h_max: h_max.min(period),
+            },
+            t_end: period,
+            output_dt: period,
+            fall_angle: Some(scenario.run.fall_angle),
+            max_steps: scenario.run.max_steps,
+            min_step: scenario.run.min_step,
+            ..Settings::default()
+        };
+        let n_steps = (scenario.run.t_end / period).round() as usize;
+        let law = PlantLaw {
+            // The rider is part of the plant: it regulates about the plant's
+            // own turn.
+            rider: scenario.rider(trim.reference()),
+            lock: ctx.lock(),
+            brake: ctx.brake(),
+            t0: 0.0,
+            z0: 0.0,
+            trw_cmd: None,
+            tau_add: 0.0,
+            wheels0: sensors.as_ref().map(|_| [0.0; 2]),
+        };
+        Ok(Self {
+            scenario,
+            plant,
+            truth,
+            controller,
+            knowledge,
+            started,
+            name,
+            estimator_name,
+            information,
+            nominal_given_dx,
+            nominal_dx: nominal.magic_formula.dx,
+            suite,
+            sensors,
+            x: trim.x,
+            trim,
+            warm_up,
+            period,
+            n_steps,
+            limits: (act.tau_add_max, act.tau_add_rate_max * period),
+            settings,
+            law,
+            t: 0.0,
+            pose: [0.0; 3],
+            z: 0.0,
+            steps_used: 0,
+            readings: Vec::new(),
+            last_estimate: None,
+            samples: Vec::new(),
+            fall_time: None,
+            step_times: Vec::with_capacity(n_steps),
+            estimator_times: Vec::new(),
+            solver: None,
+            clamps: Clamps::default(),
+        })
+    }
+
+    /// The estimator's warm-up, when it reads sensors: see [`warm_up_estimator`].
+    fn warm_up(&mut self) -> Result<()> {
+        if let (Some(sim), Knowledge::Estimated(e)) = (self.sensors.as_mut(), &mut self.knowledge) {
+            let (plant, trim, rider) = (self.plant, &self.trim, &self.law.rider);
+            warm_up_estimator(sim, &mut **e, plant, trim, rider, self.period, self.warm_up)
+                .map_err(|(t, source)| ControlError::Estimator {
+                    estimator: self.estimator_name.clone(),
+                    t,
+                    source,
+                })?;
+        }
+        Ok(())
+    }
+
+    /// One control step at `self.t`: the readings released, the estimate, the
+    /// controller's command checked and enforced, the sample recorded, the
+    /// period ridden.
+    fn step(&mut self) -> Result<Flow> {
+        let t = self.t;
+        let demand = self.law.brake.demand(t);
+        self.readings.clear();
+        if let Some(s) = self.sensors.as_mut() {
+            s.release(t, &mut self.readings);
+        }
+        let (estimate, tau_rider) = match &mut self.knowledge {
+            Knowledge::FullState => (
+                Estimate::exact(self.x, self.z),
+                Some(self.law.rider.torque(&self.x, self.z)),
+            ),
+            Knowledge::Estimated(e) => {
+                let fail = |source| ControlError::Estimator {
+                    estimator: self.estimator_name.clone(),
+                    t,
+                    source,
+                };
+                let started = Instant::now();
+                let est = e.update(t, &self.readings).map_err(fail)?;
+                self.estimator_times.push(started.elapsed().as_secs_f64());
+                check_estimate(&est).map_err(|m| fail(m.into()))?;
+                (est, None)
+            }
+        };
+        let recorded = matches!(self.knowledge, Knowledge::Estimated(_)).then_some(estimate);
+        self.last_estimate = recorded;
+        let obs = Observation {
+            t,
+            estimate,
+            readings: &self.readings,
+            brake_demand: demand,
+            tau_rider,
+        };
+        let start = Instant::now();
+        let cmd = self
+            .controller
+            .step(&obs)
+            .map_err(|source| ControlError::ControllerStep {
+                controller: self.name.clone(),
+                t,
+                source,
+            })?;
+        self.step_times.push(start.elapsed().as_secs_f64());
+        for (what, value) in [("trw", cmd.trw.unwrap_or(0.0)), ("tau_add", cmd.tau_add)] {
+            if !value.is_finite() {
+                return Err(ControlError::BadCommand {
+                    controller: self.name.clone(),
+                    t,
+                    what,
+                    value,
+                });
+            }
+        }
+        if let Some(r) = cmd.solver {
+            let s = self.solver.get_or_insert_with(SolverStats::default);
+            s.solve_times.push(r.solve_time);
+            s.iterations.push(r.iterations);
+            *s.statuses.entry(r.status.to_string()).or_insert(0) += 1;
+            s.fallbacks += usize::from(r.fallback);
+        }
+        let (trw_cmd, tau_add) = super::enforce(
+            &cmd,
+            demand,
+            self.law.tau_add,
+            self.limits,
+            &mut self.clamps,
+        );
+        self.law.t0 = t;
+        self.law.z0 = self.z;
+        self.law.trw_cmd = trw_cmd;
+        self.law.tau_add = tau_add;
+        self.record(t, recorded);
+        let flow = self.ride()?;
+        self.t += self.period;
+        Ok(flow)
+    }
+
+    /// The plant over the period from `self.t`, in segments ending at the
+    /// sensors' samples (one segment without sensors), each sample taken at
+    /// its end. Offsets within the period, so that a period without samples is
+    /// one segment of exactly `period` (the run is then bit for bit the one
+    /// without sensors). A fall is recorded at its time and ends the run.
+    fn ride(&mut self) -> Result<Flow> {
+        let (t, period) = (self.t, self.period);
+        let mut off = 0.0;
+        loop {
+            let due = self
+                .sensors
+                .as_ref()
+                .and_then(SensorSim::next_sample)
+                .filter(|(ts, _)| *ts - t <= period + 1e-9);
+            let end = due.map_or(period, |(ts, _)| (ts - t).min(period));
+            if end > off + 1e-12 {
+                let tc = t + off;
+                self.law.t0 = tc;
+                self.law.z0 = self.z;
+                // One step budget for the whole run, not one per segment.
+                let seg = Settings {
+                    t_end: end - off,
+                    output_dt: end - off,
+                    max_steps: self
+                        .settings
+                        .max_steps
+                        .saturating_sub(self.steps_used)
+                        .max(1),
+                    ..self.settings.clone()
+                };
+                let tr =
+                    simulate(self.plant, &self.x, self.pose, &self.law, &seg).map_err(|e| {
+                        // The run's time, and the run's whole step budget.
+                        let source = match e.later_by(tc) {
+                            ModelError::StepBudget {
+                                model, time, state, ..
+                            } => ModelError::StepBudget {
+                                model,
+                                time,
+                                steps: self.settings.max_steps,
+                                state,
+                            },
+                            other => other,
+                        };
+                        ControlError::Plant {
+                            t,
+                            roll_deg: self.x[PHI].abs().to_degrees(),
+                            off_turn_deg: (self.x[PHI] - self.trim.roll).abs().to_degrees(),
+                            source,
+                        }
+                    })?;
+                self.steps_used += tr.stats.accepted + tr.stats.rejected;
+                let (Some(xe), Some(pe), Some(ze)) =
+                    (tr.x.last(), tr.pose.last(), tr.internal.last())
+                else {
+                    return Ok(Flow::Ended);
+                };
+                self.x = *xe;
+                self.pose = *pe;
+                self.z = ze[0];
+                if self.law.wheels0.is_some() {
+                    self.law.wheels0 = Some([ze[1], ze[2]]);
+                }
+                if let Outcome::Fell { t: tf } = tr.outcome {
+                    self.fall_time = Some(tc + tf);
+                    self.record(tc + tf, self.last_estimate);
+                    return Ok(Flow::Ended);
+                }
+                off = end;
+            }
+            match (due, self.sensors.as_mut()) {
+                (Some((ts, which)), Some(sim)) => {
+                    let u = self.law.input(t + off - self.law.t0, &self.x, &[self.z]);
+                    let at = AtSample {
+                        x: self.x,
+                        dx: self.plant.rhs(&self.x, &u),
+                        wheel_angles: self.law.wheels0.unwrap_or([0.0; 2]),
+                        trw: u[TRW],
+                        tau_add: self.law.tau_add,
+                    };
+                    sim.sample(which, ts, &at);
+                }
+                _ => return Ok(Flow::Continue),
+            }
+        }
+    }
+
+    /// A sample of the plant as it is now, at time `t`, under the current law.
+    fn record(&mut self, t: f64, estimate: Option<Estimate>) {
+        let (x, law) = (&self.x, &self.law);
+        let u = law.input(t - law.t0, x, &[self.z]);
+        self.samples.push(Sample {
+            t,
+            x: *x,
+            pose: self.pose,
+            z: self.z,
+            trw_demand: law.brake.demand(t),
+            trw_applied: u[TRW],
+            tau_add: law.tau_add,
+            tau: u[TAU],
+            signals: self.plant.signals(x, &u),
+            estimate,
+        });
+    }
+
+    /// The last sample (unless it fell) and the verdict: the roll's largest
+    /// and final deviation from the turn's, a near fall.
+    fn finish(mut self) -> ClosedLoopRun {
+        if self.fall_time.is_none() {
+            self.record(self.t, self.last_estimate);
+        }
+        let roll = self.trim.roll;
+        let off = |s: &Sample| (s.x[PHI] - roll).abs();
+        let max_roll_deviation = self.samples.iter().map(off).fold(0.0, f64::max);
+        let end_roll_deviation = self.samples.last().map_or(0.0, off);
+        let near_fall = self.fall_time.is_none()
+            && (max_roll_deviation > self.scenario.run.max_roll_deviation
+                || end_roll_deviation > motodyn_model::scenario::NEAR_FALL_END_BAND);
+        ClosedLoopRun {
+            rear_peak_slip: motodyn_model::tyre::Tyre::rear(self.truth).peak_slip_x(),
+            max_roll_deviation,
+            end_roll_deviation,
+            near_fall,
+            plant: self.plant.name(),
+            controller: self.name,
+            trim: self.trim,
+            nominal: self.scenario.nominal_label(),
+            nominal_road_friction: self.scenario.nominal_road_friction()
+                * (self.nominal_dx / self.nominal_given_dx),
+            information: self.information,
+            estimator: self.estimator_name,
+            true_friction_scale: self.truth.magic_formula.dx / self.nominal_dx,
+            sensors: self.suite,
+            period: self.period,
+            samples: self.samples,
+            fall_time: self.fall_time,
+            step_times: self.step_times,
+            estimator_times: self.estimator_times,
+            solver: self.solver,
+            clamps: self.clamps,
+            compute_s: self.started.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+/// The warm-up: the sensors read the plant held in its steady turn from
+/// `-warm_up` to 0 (the rider's torque at the trim, no added torque, no brake),
+/// and the estimator is updated every control period until the run's first
+/// step, its estimates checked and dropped.
+fn warm_up_estimator<P: Bike>(
+    sim: &mut SensorSim,
+    estimator: &mut dyn Estimator,
+    plant: &P,
+    trim: &TurnTrim,
+    rider: &RiderLaw,
+    period: f64,
+    warm_up: f64,
+) -> std::result::Result<(), (f64, ControllerError)> {
+    let x = trim.x;
+    let u = SVector::<f64, NU>::new(rider.torque(&x, 0.0), 0.0);
+    let dx = plant.rhs(&x, &u);
+    let mut readings = Vec::new();
+    let n = (warm_up / period).round() as usize;
+    for k in 1..=n {
+        let tk = -warm_up + k as f64 * period;
+        while let Some((ts, which)) = sim.next_sample().filter(|(ts, _)| *ts <= tk + 1e-9) {
+            let at = AtSample {
+                x,
+                dx,
+                wheel_angles: [ts * x[THRD], ts * x[THFD]],
+                trw: 0.0,
+                tau_add: 0.0,
+            };
+            sim.sample(which, ts, &at);
+        }
+        if k == n {
+            // The run's first step releases and reads from here.
+            break;
+        }
+        readings.clear();
+        sim.release(tk, &mut readings);
+        let est = estimator.update(tk, &readings).map_err(|e| (tk, e))?;
+        check_estimate(&est).map_err(|m| (tk, m.into()))?;
+    }
+    Ok(())
+}
+
+/// An estimate the controller may use: every number finite, every standard
+/// deviation not negative.
+fn check_estimate(e: &Estimate) -> std::result::Result<(), String> {
+    if let Some(i) = e.x.iter().position(|v| !v.is_finite()) {
+        return Err(format!("state {} = {}", STATE_NAMES[i], e.x[i]));
+    }
+    if !e.rider_integrator.is_finite() {
+        return Err(format!("rider integrator = {}", e.rider_integrator));
+    }
+    if let Some(i) = e.sd.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+        return Err(format!(
+            "standard deviation of {} = {}",
+            STATE_NAMES[i], e.sd[i]
+        ));
+    }
+    if let Some(f) = e.friction
+        && !(f.scale.is_finite() && f.sd.is_finite() && f.sd >= 0.0)
+    {
+        return Err(format!("friction {} +- {}", f.scale, f.sd));
+    }
+    Ok(())
+}
