@@ -5,7 +5,7 @@
 //! typed cause the summary counts; the MPC holds wherever the best cap holds;
 //! every QP status is counted. The full campaign is run by
 //! `motodyn campaign campaigns/lowside-wide.toml --out out/wide` (13
-//! minutes on 2 cores; README, "The wide envelope").
+//! minutes on 2 cores; docs/CAMPAIGNS.md, "The wide envelope").
 
 use motodyn::campaign::runner::{Outcome, Row, run_case};
 use motodyn::campaign::{Campaign, summary};

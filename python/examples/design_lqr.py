@@ -1,5 +1,5 @@
 """Design an LQR in Python on motodyn's linearization and run it in the reference
-lowside against the built-in MPC: the Python tutorial of README.md.
+lowside against the built-in MPC: the Python tutorial of docs/PYTHON.md.
 
     pip install ./python scipy matplotlib
     python python/examples/design_lqr.py --out out/design_lqr
