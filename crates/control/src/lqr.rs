@@ -26,7 +26,7 @@
 //! constraints: its command is clipped by the closed loop's rules.
 //!
 //! What they do in the reference lowside (`cargo run --release --example
-//! mpc_lowside`, tests in `tests/closed_loop.rs`): the fixed gain keeps the bike up
+//! mpc_lowside`, tests in `crates/mpc/tests/closed_loop.rs`): the fixed gain keeps the bike up
 //! on plants S3 and S with brake ratios 0.224 and 0.220 (the fixed cap 0.26, the
 //! MPC 0.399 and 0.386), passing the front tyre's peak (13.9 deg of alpha_eq).
 //! Designed every step it brakes 0.325 on plant S3 but falls on plant S at 7.33 s,

@@ -278,7 +278,7 @@ pub struct Bounds {
     /// sideslip trade off: 1.9 against 3.5 m/s at 40 m/s and 44 deg with
     /// friction 1.0 believed 1.2), and the MPC steering on that estimate
     /// leaned the bike past the limit, where the rider alone holds
-    /// (`tests/do_no_harm.rs`). `true`: it steers from the first step.
+    /// (`crates/mpc/tests/do_no_harm.rs`). `true`: it steers from the first step.
     #[serde(default)]
     pub tau_add_before_braking: bool,
     /// `[full, none]`, optional: the added steering torque's authority falls
