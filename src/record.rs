@@ -199,12 +199,16 @@ pub fn figures(
     missing
 }
 
+/// A study's `summary.json` as read: its path, its record, and the whole file
+/// as JSON.
+pub type Summary = (PathBuf, RunRecord, serde_json::Value);
+
 /// The results file of `dir`, its record and the rest of it as JSON.
 ///
 /// # Errors
 /// `dir` is not a directory; its `summary.json` is missing, not JSON, or has
 /// no readable `"run"` record.
-pub fn read_summary(dir: &Path) -> Result<(PathBuf, RunRecord, serde_json::Value)> {
+pub fn read_summary(dir: &Path) -> Result<Summary> {
     let path = dir.join("summary.json");
     let bad = |message: String| Error::Report {
         path: path.display().to_string(),
@@ -273,7 +277,19 @@ pub fn write_report<T: serde::de::DeserializeOwned>(
     dir: &Path,
     page: impl FnOnce(&Path, &RunRecord, T) -> (Page, Vec<String>),
 ) -> Result<(PathBuf, Vec<String>)> {
-    let (path, run, value) = read_summary(dir)?;
+    write_page(dir, read_summary(dir)?, page)
+}
+
+/// [`write_report`] with `summary.json` already read ([`read_summary`]), so
+/// that a caller that looked at its record first reads the file once.
+///
+/// # Errors
+/// The summary does not read as the page's; the page cannot be written.
+pub fn write_page<T: serde::de::DeserializeOwned>(
+    dir: &Path,
+    (path, run, value): Summary,
+    page: impl FnOnce(&Path, &RunRecord, T) -> (Page, Vec<String>),
+) -> Result<(PathBuf, Vec<String>)> {
     let (page, missing) = page(dir, &run, typed(&path, &run, value)?);
     let out = dir.join("report.html");
     page.write(&out)?;

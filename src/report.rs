@@ -8,7 +8,7 @@
 //! It stands above the studies; the pieces they share are in [`crate::record`].
 
 use crate::error::Result;
-use crate::record::{Kind, read_summary, write_report};
+use crate::record::{Kind, read_summary, write_page};
 use std::path::{Path, PathBuf};
 
 /// Build `DIR/report.html` from the results in `dir`, by the study its
@@ -18,10 +18,11 @@ use std::path::{Path, PathBuf};
 /// No `summary.json`, a truncated or foreign one, one of another version that
 /// does not read; the page cannot be written.
 pub fn write(dir: &Path) -> Result<(PathBuf, Vec<String>)> {
-    match read_summary(dir)?.1.kind {
-        Kind::Lowside => write_report(dir, crate::lowside::report),
-        Kind::ControllerStudy => write_report(dir, crate::mpc::report),
-        Kind::Modes => write_report(dir, crate::modes::report_page),
-        Kind::Campaign => write_report(dir, crate::campaign::report::report),
+    let summary = read_summary(dir)?;
+    match summary.1.kind {
+        Kind::Lowside => write_page(dir, summary, crate::lowside::report),
+        Kind::ControllerStudy => write_page(dir, summary, crate::mpc::report),
+        Kind::Modes => write_page(dir, summary, crate::modes::report_page),
+        Kind::Campaign => write_page(dir, summary, crate::campaign::report::report),
     }
 }

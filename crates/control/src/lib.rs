@@ -56,3 +56,9 @@ pub use error::{ControlError, Result};
 pub use estimator::{Estimate, Estimator, Knowledge};
 pub use lqr::{LqrController, Schedule};
 pub use settings::MpcSettings;
+
+/// README.md's code blocks, compiled as doctests so that the front page's
+/// example cannot drift from the API.
+#[doc = include_str!("../../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -69,7 +69,8 @@ struct Loop<'a, 'k, P: Bike, C: Controller + ?Sized> {
     sensors: Option<SensorSim>,
     /// The plant's own turn: the run starts there, the rider regulates about it.
     trim: TurnTrim,
-    warm_up: f64,
+    /// How long the estimator's sensors read before the run (s; 0 without).
+    warm_up_time: f64,
     period: f64,
     n_steps: usize,
     /// `(|tau_add| bound, its change per period)`.
@@ -225,7 +226,7 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
             sensors,
             x: trim.x,
             trim,
-            warm_up,
+            warm_up_time: warm_up,
             period,
             n_steps,
             limits: (act.tau_add_max, act.tau_add_rate_max * period),
@@ -250,12 +251,20 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
     fn warm_up(&mut self) -> Result<()> {
         if let (Some(sim), Knowledge::Estimated(e)) = (self.sensors.as_mut(), &mut self.knowledge) {
             let (plant, trim, rider) = (self.plant, &self.trim, &self.law.rider);
-            warm_up_estimator(sim, &mut **e, plant, trim, rider, self.period, self.warm_up)
-                .map_err(|(t, source)| ControlError::Estimator {
-                    estimator: self.estimator_name.clone(),
-                    t,
-                    source,
-                })?;
+            warm_up_estimator(
+                sim,
+                &mut **e,
+                plant,
+                trim,
+                rider,
+                self.period,
+                self.warm_up_time,
+            )
+            .map_err(|(t, source)| ControlError::Estimator {
+                estimator: self.estimator_name.clone(),
+                t,
+                source,
+            })?;
         }
         Ok(())
     }
