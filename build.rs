@@ -14,11 +14,23 @@ fn main() {
     let Some(git_dir) = git(&["rev-parse", "--absolute-git-dir"]) else {
         return;
     };
-    // A new commit moves HEAD or the branch it names (loose or packed).
-    println!("cargo:rerun-if-changed={git_dir}/HEAD");
-    println!("cargo:rerun-if-changed={git_dir}/packed-refs");
+    // A new commit moves HEAD or the branch it names, a loose file or a line of
+    // packed-refs. Only files that exist are named: cargo takes a missing one as
+    // changed, and would rerun this script, and rebuild the package, every time
+    // (a fresh clone has packed-refs and no loose branch file). The directory of
+    // the loose branch file is named instead of the file: a commit in a fresh
+    // clone creates it there.
+    let watch = |path: std::path::PathBuf| {
+        if path.exists() {
+            println!("cargo:rerun-if-changed={}", path.display());
+        }
+    };
+    let git_dir = std::path::PathBuf::from(git_dir);
+    watch(git_dir.join("HEAD"));
+    watch(git_dir.join("packed-refs"));
     if let Some(r) = git(&["symbolic-ref", "-q", "HEAD"]) {
-        println!("cargo:rerun-if-changed={git_dir}/{r}");
+        let branch = git_dir.join(r);
+        watch(branch.parent().map(|d| d.to_path_buf()).unwrap_or(branch));
     }
     if let Some(rev) = git(&["rev-parse", "--short=12", "HEAD"]) {
         // The commit only: changes not committed are not tracked here (the

@@ -10,9 +10,19 @@ cd "$(dirname "$0")/.."
 # still running at the end (a browser, a Dask worker) and fails the run.
 MOTODYN_TEST_SESSION="motodyn-test-$$-$(date +%s%N)"
 export MOTODYN_TEST_SESSION
+# The optimal-control solver, IPOPT, is a system library: installed when missing
+# (Debian/Ubuntu's package; elsewhere install IPOPT so that `pkg-config ipopt` finds it).
+if ! pkg-config --exists ipopt 2>/dev/null; then
+  sudo=""
+  if [ "$(id -u)" != 0 ] && command -v sudo >/dev/null 2>&1; then sudo=sudo; fi
+  if command -v apt-get >/dev/null 2>&1; then
+    $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq coinor-libipopt-dev pkg-config >/dev/null
+  fi
+  pkg-config --exists ipopt || { echo "IPOPT is missing: install it (Debian/Ubuntu: apt-get install coinor-libipopt-dev)" >&2; exit 1; }
+fi
 # (It also builds what the FMU tests, python/tests/test_fmu.py, run:
 # target/release/motodyn and the FMU binary, target/release/deps/libmotodyn_fmu.so.)
-cargo test --workspace --release
+cargo test --workspace --release --features motodyn-optimal/ipopt
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
