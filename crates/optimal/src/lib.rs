@@ -41,6 +41,7 @@
 
 #[cfg(feature = "ipopt")]
 mod ipopt;
+pub mod limit;
 pub mod nlp;
 
 pub use nlp::{Eval, EvalFailed, Nlp, OptionValue, Options, Solution, Status, optimality};

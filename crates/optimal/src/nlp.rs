@@ -206,8 +206,8 @@ pub struct Solution {
     /// Iterations made.
     pub iterations: usize,
     /// The KKT residual, unscaled: the largest entry of the Lagrangian's gradient
-    /// `grad f + J' lambda - z_l + z_u` at the point (NaN if it could not be
-    /// evaluated there).
+    /// `grad f + J' lambda - z_l + z_u` at the point, over the variables that are
+    /// not fixed (NaN if it could not be evaluated there).
     pub kkt_residual: f64,
     /// The largest violation of a constraint or a bound at the point.
     pub max_violation: f64,
@@ -253,12 +253,18 @@ pub fn optimality<P: Nlp + ?Sized>(
     for (&(row, col), v) in structure.iter().zip(&values) {
         r[col] += v * lambda[row];
     }
-    let kkt = r.iter().fold(0.0_f64, |a, v| {
-        if a.is_nan() || v.is_nan() {
-            f64::NAN
-        } else {
-            a.max(v.abs())
-        }
-    });
+    // A fixed variable (equal bounds) is not a variable to IPOPT (its
+    // `fixed_variable_treatment`, `make_parameter`): no multiplier comes back
+    // for its bounds, and its row of the Lagrangian's gradient is not a condition.
+    let kkt = (0..n)
+        .filter(|&i| x_l[i] < x_u[i])
+        .map(|i| r[i])
+        .fold(0.0_f64, |a, v| {
+            if a.is_nan() || v.is_nan() {
+                f64::NAN
+            } else {
+                a.max(v.abs())
+            }
+        });
     (kkt, violation, g)
 }

@@ -126,6 +126,16 @@ fn active_bounds_and_constraints_have_multipliers_with_ipopts_signs() {
     let s = solve(&mut p, &Options::default()).unwrap();
     assert!(close(s.x[0], 2.5) && close(s.x[1], -0.5), "{:?}", s.x);
     assert!((s.g[0] - 2.0).abs() < 1e-9);
+    // A fixed variable is a parameter: the KKT residual leaves out its row.
+    let mut p = Quadratic {
+        c: [1.0, 1.0],
+        x_l: [-1e20, 0.25],
+        x_u: [1e20, 0.25],
+        ..Default::default()
+    };
+    let s = solve(&mut p, &Options::default()).unwrap();
+    assert!(close(s.x[0], 1.0) && s.x[1] == 0.25, "{:?}", s.x);
+    assert!(s.kkt_residual < 1e-7, "{}", s.kkt_residual);
 }
 
 /// Rosenbrock's valley: many iterations from (-1.2, 1).

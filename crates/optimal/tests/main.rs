@@ -1,11 +1,13 @@
 //! The NLP solver, checked: a linear-quadratic problem against the finite-horizon
 //! Riccati solution, the multipliers' signs, and every way a solve can go wrong
 //! (an iteration limit, a rejected option, a bad problem, a failed evaluation, a
-//! panic in a callback). Without the `ipopt` feature: the error that says how to
+//! panic in a callback); the limit's transcription (its derivatives, a controller's
+//! run as a point of it). Without the `ipopt` feature: the error that says how to
 //! get the solver.
 
 #[cfg(feature = "ipopt")]
 mod ipopt;
+mod limit;
 #[cfg(feature = "ipopt")]
 mod lq;
 

@@ -1,0 +1,141 @@
+//! The limit of the reference lowside on S3, from the best fixed cap's run
+//! (an experiment: sizes, iterations, time, the replay).
+//!
+//! cargo run --release -p motodyn-optimal --features ipopt --example limit_lowside -- [t_end] [substeps] [max_iter] [name=value ...]
+//! (the trailing pairs are IPOPT options: numbers, integers with an `i` suffix, or strings)
+
+use motodyn_control::{FixedCap, run};
+use motodyn_model::scenario::Scenario;
+use motodyn_model::state::*;
+use motodyn_model::{ModelKind, S3};
+use motodyn_optimal::limit::{Limit, LimitSettings};
+use motodyn_optimal::{Nlp, Options, solve};
+use nalgebra::SVector;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let mut scenario = Scenario::reference();
+    if let Some(t) = args.get(1) {
+        scenario.run.t_end = t.parse()?;
+    }
+    let substeps = args.get(2).map_or(Ok(10), |s| s.parse())?;
+    let params = scenario.load_params()?;
+    let settings = LimitSettings {
+        substeps,
+        ..Default::default()
+    };
+    let mut limit = Limit::new(&scenario, S3::new(params)?, settings)?;
+    let (t0, n) = (limit.times[0], limit.intervals());
+    println!(
+        "nodes from {t0} s, {n} periods, {} variables, {} constraints",
+        limit.num_variables(),
+        limit.num_constraints()
+    );
+    let phi_t = limit.turn_roll();
+    // The best fixed cap, by a scan.
+    let mut best = None;
+    for cap in (10..=500).step_by(10) {
+        let r = run(&scenario, ModelKind::S3, &mut FixedCap { cap: cap as f64 })?;
+        let dev = r
+            .samples
+            .iter()
+            .map(|s| (s.x[PHI] - phi_t).abs())
+            .fold(0.0, f64::max);
+        let last = r.samples.last().unwrap();
+        let ok = r.fall_time.is_none()
+            && dev <= scenario.run.max_roll_deviation
+            && (last.x[PHI] - phi_t).abs() <= 5f64.to_radians();
+        if ok {
+            best = Some((cap as f64, r));
+        }
+    }
+    let (cap, r) = best.ok_or("no cap holds")?;
+    let x1_b = r.samples.iter().find(|s| s.t >= t0 - 1e-9).unwrap().x[X1];
+    let drop_cap = x1_b - r.samples.last().unwrap().x[X1];
+    println!("best cap {cap} N m: speed drop {drop_cap:.4} m/s");
+    // Warm start from its run.
+    let states: Vec<SVector<f64, 14>> = (0..=n)
+        .map(|k| {
+            let t = limit.times[k];
+            let s = r
+                .samples
+                .iter()
+                .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
+                .unwrap();
+            SVector::<f64, 14>::from_fn(|i, _| if i < NX { s.x[i] } else { s.z })
+        })
+        .collect();
+    let controls: Vec<[f64; 2]> = (0..n)
+        .map(|k| {
+            [
+                scenario.brake_profile().demand(limit.times[k]).max(-cap),
+                0.0,
+            ]
+        })
+        .collect();
+    let w = limit.point(&states, &controls);
+    limit.start_from(w);
+    let max_iter = args.get(3).map_or(Ok(1000), |s| s.parse())?;
+    let extra = args
+        .iter()
+        .skip(4)
+        .filter_map(|a| a.split_once('='))
+        .map(|(k, v)| {
+            let value = if let Some(i) = v.strip_suffix('i').and_then(|i| i.parse().ok()) {
+                motodyn_optimal::OptionValue::Int(i)
+            } else if let Ok(x) = v.parse() {
+                motodyn_optimal::OptionValue::Num(x)
+            } else {
+                motodyn_optimal::OptionValue::Str(v.into())
+            };
+            (k.to_string(), value)
+        })
+        .collect();
+    let options = Options {
+        print_level: 5,
+        max_iter,
+        tol: 1e-6,
+        constr_viol_tol: 1e-6,
+        extra,
+    };
+    let started = std::time::Instant::now();
+    let result = solve(&mut limit, &options);
+    println!("solve: {:.1} s", started.elapsed().as_secs_f64());
+    let s = match result {
+        Ok(s) => s,
+        Err(motodyn_optimal::OptimalError::NotSolved(s)) => {
+            println!("NOT SOLVED: {}", s.status.name());
+            *s
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let (xs, _) = limit.trajectory(&s.x);
+    let drop = xs[0][X1] - xs[n][X1];
+    println!(
+        "limit: speed drop {drop:.4} m/s ({:.3} of the cap's {drop_cap:.4}); {} iterations, KKT {:.2e}, violation {:.2e}",
+        drop / drop_cap,
+        s.iterations,
+        s.kkt_residual,
+        s.max_violation
+    );
+    let mut replay = limit.replay(&s.x);
+    let rr = run(&scenario, ModelKind::S3, &mut replay)?;
+    let last = rr.samples.last().unwrap();
+    println!(
+        "replayed end: y1 {:.3} m/s, phi {:.2} deg (turn {:.2}), thrd {:.2} rad/s; OCP end: y1 {:.3}, phi {:.2}",
+        last.x[Y1],
+        last.x[PHI].to_degrees(),
+        phi_t.to_degrees(),
+        last.x[THRD],
+        xs[n][Y1],
+        xs[n][PHI].to_degrees()
+    );
+    println!(
+        "replayed: fall {:?}, x1 end {:.5} against {:.5} (diff {:.2e})",
+        rr.fall_time,
+        last.x[X1],
+        xs[n][X1],
+        last.x[X1] - xs[n][X1]
+    );
+    Ok(())
+}

@@ -1,0 +1,535 @@
+//! The physical limit of the lowside: the most forward speed any controller with
+//! the loop's authority could take off without a fall, by direct multiple
+//! shooting (docs/OPTIMAL.md).
+//!
+//! The plant is the closed loop's: the bike (S or S3) with the rider's steering
+//! law about the plant's own turn, its integrator, the steering lock and the
+//! wheel-lock guard inside ([`Prediction`]). The controls are held over each
+//! control period, as the loop holds every controller's: the brake command `c_k`
+//! and the added steering torque `tau_k`. Within a period the brake applied
+//! before the guard is `max(c_k, d(t))`, `d` the rider's demand, as the loop's
+//! plant law applies it; `c_k` lies in `[min d over the period, 0]`, so that
+//! every command the loop lets through (`[d(t_k), 0]`) and the rider's own
+//! demand (`c_k` at the period's least demand) are feasible: the limit bounds
+//! every controller's run from above.
+//!
+//! Transcription: nodes at the control steps from the first step of braking to
+//! the run's end; each period integrated by `substeps` classical Runge-Kutta
+//! steps, differentiated exactly (the stages' Jacobians from
+//! [`Prediction::linearize`], chained); the continuity of the nodes as
+//! equality constraints, scaled by the states' typical sizes. The roll stays
+//! within `run.max_roll_deviation` of the turn's at every node and within 5 deg
+//! of it at the end; the rear wheel spins forward; `tau_k` within
+//! `[actuators]` and its rate. Objective: the forward speed at the end.
+//! Hessian: IPOPT's limited-memory BFGS (second derivatives of the shooting map
+//! would cost 136 directions per period against 16).
+
+use crate::nlp::{Eval, EvalFailed, Nlp};
+use motodyn_control::prediction::{NV, NXA, Prediction, V_TAU, V_TRW, Z};
+use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
+use motodyn_model::Bike;
+use motodyn_model::laws::BrakeProfile;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::state::*;
+use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
+
+type Xa = SVector<f64, NXA>;
+type Ja = SMatrix<f64, NXA, NXA>;
+type Jv = SMatrix<f64, NXA, NV>;
+
+/// Typical sizes of the states in the NLP (its variables are these units).
+pub const STATE_SCALE: [f64; NXA] = [
+    0.1, 0.1, 10.0, 1.0, 1.0, 1.0, 1.0, 100.0, 100.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.1,
+];
+/// Typical sizes of the controls (N m).
+pub const CONTROL_SCALE: [f64; NV] = [100.0, 10.0];
+const BLOCK: usize = NXA + NV;
+const INF: f64 = 1e20;
+
+/// The problem's settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitSettings {
+    /// Control period (s): the loop's and the MPC's, 0.01.
+    pub period: f64,
+    /// Runge-Kutta steps per period.
+    pub substeps: usize,
+    /// The band about the turn's roll at the end (rad), 5 deg.
+    pub final_band: f64,
+    /// The least rear spin (rad/s): the wheel turns forward.
+    pub min_rear_spin: f64,
+}
+
+impl Default for LimitSettings {
+    fn default() -> Self {
+        Self {
+            period: 0.01,
+            substeps: 10,
+            final_band: 5f64.to_radians(),
+            min_rear_spin: 0.0,
+        }
+    }
+}
+
+/// The multiple-shooting NLP of the limit on one plant.
+pub struct Limit<B> {
+    model: Prediction<B>,
+    brake: BrakeProfile,
+    settings: LimitSettings,
+    /// The plant's own turn.
+    pub trim: TurnTrim,
+    /// The nodes' times (s): `t[0]` the first control step of braking.
+    pub times: Vec<f64>,
+    /// The state at the first node (the turn, ridden without braking until then).
+    pub start: Xa,
+    band: f64,
+    tau_max: f64,
+    tau_step: f64,
+    start_point: Vec<f64>,
+    /// The maps of the last point `x` (values and Jacobians), by period.
+    cache: Option<(Vec<f64>, Vec<(Xa, Option<(Ja, Jv)>)>)>,
+}
+
+/// Why the problem could not be posed.
+#[derive(Debug, thiserror::Error)]
+pub enum LimitError {
+    /// No steady turn at the scenario's speed and roll.
+    #[error("no steady turn: {0}")]
+    NoTurn(#[from] motodyn_linearize::LinearizeError),
+    /// The scenario has no braking, or its run ends before.
+    #[error("the scenario has nothing to optimize: {0}")]
+    NoBraking(String),
+    /// The turn ridden without braking until the first node fell or diverged.
+    #[error("the turn could not be ridden to the start of braking: {0}")]
+    Start(String),
+}
+
+impl<B: Bike + Sync> Limit<B> {
+    /// The problem for `scenario` on `bike` (the plant: the scenario's truth).
+    pub fn new(scenario: &Scenario, bike: B, settings: LimitSettings) -> Result<Self, LimitError> {
+        let trim = steady_turn(
+            &bike,
+            scenario.turn.speed,
+            scenario.turn.roll,
+            &TrimOptions::default(),
+        )?;
+        let model = Prediction::new(bike, scenario, trim.reference());
+        let brake = scenario.brake_profile();
+        let period = settings.period;
+        let n_steps = (scenario.run.t_end / period).round() as usize;
+        // The first control step whose period has a demand.
+        let first = (0..n_steps)
+            .find(|&k| {
+                brake.demand(k as f64 * period) < 0.0 || brake.demand((k + 1) as f64 * period) < 0.0
+            })
+            .ok_or_else(|| {
+                LimitError::NoBraking(format!(
+                    "no brake demand before run.t_end = {} s",
+                    scenario.run.t_end
+                ))
+            })?;
+        let times: Vec<f64> = (first..=n_steps).map(|k| k as f64 * period).collect();
+        let act = scenario.actuators;
+        let mut me = Self {
+            model,
+            brake,
+            band: scenario.run.max_roll_deviation,
+            tau_max: act.tau_add_max,
+            tau_step: act.tau_add_rate_max * period,
+            trim,
+            times,
+            start: Xa::zeros(),
+            settings,
+            start_point: Vec::new(),
+            cache: None,
+        };
+        // Ride the turn to the first node without braking or steering (the loop's
+        // run starts at t = 0 in the turn).
+        let mut xa = Xa::from_fn(|i, _| if i < NX { me.trim.x[i] } else { 0.0 });
+        for k in 0..first {
+            xa = me.map(&xa, &[0.0, 0.0], k as f64 * period);
+            if !xa.iter().all(|v| v.is_finite()) {
+                return Err(LimitError::Start(format!(
+                    "the state is not finite at t = {} s",
+                    (k + 1) as f64 * period
+                )));
+            }
+        }
+        me.start = xa;
+        let controls = vec![[0.0, 0.0]; me.intervals()];
+        me.start_point = me.point_from_controls(&controls);
+        Ok(me)
+    }
+
+    /// Periods in the problem.
+    pub fn intervals(&self) -> usize {
+        self.times.len() - 1
+    }
+
+    /// The turn's roll (rad).
+    pub fn turn_roll(&self) -> f64 {
+        self.trim.roll
+    }
+
+    /// The bounds on the brake command of period `k`: the period's least demand
+    /// and zero.
+    pub fn brake_bounds(&self, k: usize) -> (f64, f64) {
+        let (t0, t1) = (self.times[k], self.times[k + 1]);
+        let lo = (0..=20)
+            .map(|i| self.brake.demand(t0 + (t1 - t0) * i as f64 / 20.0))
+            .fold(0.0_f64, f64::min);
+        (lo.min(0.0), 0.0)
+    }
+
+    fn applied(&self, c: f64, t: f64) -> (f64, f64) {
+        let d = self.brake.demand(t);
+        if c >= d { (c, 1.0) } else { (d, 0.0) }
+    }
+
+    /// One period by `substeps` Runge-Kutta steps: the state at its end.
+    pub fn map(&self, xa: &Xa, v: &[f64; 2], t0: f64) -> Xa {
+        let m = self.settings.substeps;
+        let h = self.settings.period / m as f64;
+        let f = |x: &Xa, t: f64| {
+            let (c, _) = self.applied(v[V_TRW], t);
+            self.model.rhs(x, &SVector::<f64, NV>::new(c, v[V_TAU]))
+        };
+        let mut x = *xa;
+        for i in 0..m {
+            let t = t0 + i as f64 * h;
+            let k1 = f(&x, t);
+            let k2 = f(&(x + k1 * (h / 2.0)), t + h / 2.0);
+            let k3 = f(&(x + k2 * (h / 2.0)), t + h / 2.0);
+            let k4 = f(&(x + k3 * h), t + h);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+        x
+    }
+
+    /// [`Limit::map`] and its exact derivatives in the start state and the
+    /// controls (forward differentiation of the Runge-Kutta steps, each stage's
+    /// Jacobian from [`Prediction::linearize`]).
+    pub fn map_with_jacobians(&self, xa: &Xa, v: &[f64; 2], t0: f64) -> (Xa, Ja, Jv) {
+        let m = self.settings.substeps;
+        let h = self.settings.period / m as f64;
+        // Stage: value, d/dxa0, d/dv of the rate at (x, t) with x's own derivatives.
+        let stage = |x: &Xa, sx: &Ja, sv: &Jv, t: f64| -> (Xa, Ja, Jv) {
+            let (c, dc) = self.applied(v[V_TRW], t);
+            let (f, a, b) = self
+                .model
+                .linearize(x, &SVector::<f64, NV>::new(c, v[V_TAU]));
+            let mut bv = b;
+            for i in 0..NXA {
+                bv[(i, V_TRW)] *= dc;
+            }
+            (f, a * sx, a * sv + bv)
+        };
+        let (mut x, mut sx, mut sv) = (*xa, Ja::identity(), Jv::zeros());
+        for i in 0..m {
+            let t = t0 + i as f64 * h;
+            let (k1, a1, b1) = stage(&x, &sx, &sv, t);
+            let (k2, a2, b2) = stage(
+                &(x + k1 * (h / 2.0)),
+                &(sx + a1 * (h / 2.0)),
+                &(sv + b1 * (h / 2.0)),
+                t + h / 2.0,
+            );
+            let (k3, a3, b3) = stage(
+                &(x + k2 * (h / 2.0)),
+                &(sx + a2 * (h / 2.0)),
+                &(sv + b2 * (h / 2.0)),
+                t + h / 2.0,
+            );
+            let (k4, a4, b4) = stage(&(x + k3 * h), &(sx + a3 * h), &(sv + b3 * h), t + h);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            sx += (a1 + a2 * 2.0 + a3 * 2.0 + a4) * (h / 6.0);
+            sv += (b1 + b2 * 2.0 + b3 * 2.0 + b4) * (h / 6.0);
+        }
+        (x, sx, sv)
+    }
+
+    fn state_at(w: &[f64], k: usize) -> Xa {
+        Xa::from_fn(|i, _| w[k * BLOCK + i] * STATE_SCALE[i])
+    }
+    fn control_at(w: &[f64], k: usize) -> [f64; 2] {
+        [
+            w[k * BLOCK + NXA] * CONTROL_SCALE[0],
+            w[k * BLOCK + NXA + 1] * CONTROL_SCALE[1],
+        ]
+    }
+
+    /// The NLP's point (scaled) from the nodes' states and the controls.
+    pub fn point(&self, states: &[Xa], controls: &[[f64; 2]]) -> Vec<f64> {
+        let n = self.intervals();
+        let mut w = vec![0.0; n * BLOCK + NXA];
+        for (k, s) in states.iter().enumerate().take(n + 1) {
+            for i in 0..NXA {
+                w[k * BLOCK + i] = s[i] / STATE_SCALE[i];
+            }
+        }
+        for (k, c) in controls.iter().enumerate().take(n) {
+            w[k * BLOCK + NXA] = c[0] / CONTROL_SCALE[0];
+            w[k * BLOCK + NXA + 1] = c[1] / CONTROL_SCALE[1];
+        }
+        w
+    }
+
+    /// The nodes simulated from the start under `controls`, as a point.
+    pub fn point_from_controls(&self, controls: &[[f64; 2]]) -> Vec<f64> {
+        let mut states = vec![self.start];
+        for (k, c) in controls.iter().enumerate() {
+            let next = self.map(&states[k], c, self.times[k]);
+            states.push(if next.iter().all(|v| v.is_finite()) {
+                next
+            } else {
+                states[k]
+            });
+        }
+        self.point(&states, controls)
+    }
+
+    /// Start the solve from `point` (see [`Limit::point`]).
+    pub fn start_from(&mut self, point: Vec<f64>) {
+        self.start_point = point;
+    }
+
+    /// The nodes' states and the controls of a point.
+    pub fn trajectory(&self, w: &[f64]) -> (Vec<Xa>, Vec<[f64; 2]>) {
+        let n = self.intervals();
+        (
+            (0..=n).map(|k| Self::state_at(w, k)).collect(),
+            (0..n).map(|k| Self::control_at(w, k)).collect(),
+        )
+    }
+
+    /// The maps of every period at `w`, with their Jacobians if asked (cached).
+    fn maps(&mut self, w: &[f64], jacobians: bool) -> Eval<&[(Xa, Option<(Ja, Jv)>)]> {
+        let fresh = match &self.cache {
+            Some((x, maps)) => {
+                x.as_slice() != w || (jacobians && maps.iter().any(|m| m.1.is_none()))
+            }
+            None => true,
+        };
+        if fresh {
+            let n = self.intervals();
+            let me = &*self;
+            let maps: Vec<(Xa, Option<(Ja, Jv)>)> = (0..n)
+                .into_par_iter()
+                .map(|k| {
+                    let (x, v, t) = (Self::state_at(w, k), Self::control_at(w, k), me.times[k]);
+                    if jacobians {
+                        let (e, a, b) = me.map_with_jacobians(&x, &v, t);
+                        (e, Some((a, b)))
+                    } else {
+                        (me.map(&x, &v, t), None)
+                    }
+                })
+                .collect();
+            if maps.iter().any(|(e, j)| {
+                !e.iter().all(|v| v.is_finite())
+                    || j.as_ref()
+                        .is_some_and(|(a, b)| !a.iter().chain(b.iter()).all(|v| v.is_finite()))
+            }) {
+                self.cache = None;
+                return Err(EvalFailed);
+            }
+            self.cache = Some((w.to_vec(), maps));
+        }
+        Ok(&self.cache.as_ref().unwrap().1)
+    }
+
+    /// The objective's scale: the forward speed in units of 10 m/s.
+    const OBJECTIVE: f64 = STATE_SCALE[X1];
+}
+
+impl<B: Bike + Sync> Nlp for Limit<B> {
+    fn num_variables(&self) -> usize {
+        self.intervals() * BLOCK + NXA
+    }
+    fn num_constraints(&self) -> usize {
+        let n = self.intervals();
+        n * NXA + n.saturating_sub(1)
+    }
+    fn bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        let n = self.intervals();
+        l.fill(-INF);
+        u.fill(INF);
+        for i in 0..NXA {
+            l[i] = self.start[i] / STATE_SCALE[i];
+            u[i] = l[i];
+        }
+        let phi_t = self.turn_roll();
+        for k in 1..=n {
+            let band = if k == n {
+                self.settings.final_band
+            } else {
+                self.band
+            };
+            l[k * BLOCK + PHI] = (phi_t - band) / STATE_SCALE[PHI];
+            u[k * BLOCK + PHI] = (phi_t + band) / STATE_SCALE[PHI];
+            l[k * BLOCK + THRD] = self.settings.min_rear_spin / STATE_SCALE[THRD];
+        }
+        for k in 0..n {
+            let (lo, hi) = self.brake_bounds(k);
+            l[k * BLOCK + NXA] = lo / CONTROL_SCALE[0];
+            u[k * BLOCK + NXA] = hi / CONTROL_SCALE[0];
+            // Before the first node no torque was added: its rate bounds the first.
+            let tau = if k == 0 {
+                self.tau_max.min(self.tau_step)
+            } else {
+                self.tau_max
+            };
+            l[k * BLOCK + NXA + 1] = -tau / CONTROL_SCALE[1];
+            u[k * BLOCK + NXA + 1] = tau / CONTROL_SCALE[1];
+        }
+    }
+    fn constraint_bounds(&self, l: &mut [f64], u: &mut [f64]) {
+        let n = self.intervals();
+        l[..n * NXA].fill(0.0);
+        u[..n * NXA].fill(0.0);
+        l[n * NXA..].fill(-self.tau_step / CONTROL_SCALE[1]);
+        u[n * NXA..].fill(self.tau_step / CONTROL_SCALE[1]);
+    }
+    fn initial_point(&self, w: &mut [f64]) {
+        w.copy_from_slice(&self.start_point);
+    }
+    fn objective(&mut self, w: &[f64], _: bool) -> Eval<f64> {
+        let n = self.intervals();
+        Ok(w[n * BLOCK + X1] * STATE_SCALE[X1] / Self::OBJECTIVE)
+    }
+    fn gradient(&mut self, _: &[f64], _: bool, g: &mut [f64]) -> Eval {
+        let n = self.intervals();
+        g.fill(0.0);
+        g[n * BLOCK + X1] = STATE_SCALE[X1] / Self::OBJECTIVE;
+        Ok(())
+    }
+    fn constraints(&mut self, w: &[f64], _: bool, g: &mut [f64]) -> Eval {
+        let n = self.intervals();
+        let maps: Vec<Xa> = self.maps(w, false)?.iter().map(|m| m.0).collect();
+        for (k, end) in maps.iter().enumerate() {
+            for i in 0..NXA {
+                g[k * NXA + i] = end[i] / STATE_SCALE[i] - w[(k + 1) * BLOCK + i];
+            }
+        }
+        for k in 1..n {
+            g[n * NXA + k - 1] = w[k * BLOCK + NXA + 1] - w[(k - 1) * BLOCK + NXA + 1];
+        }
+        Ok(())
+    }
+    fn jacobian_structure(&self) -> Vec<(usize, usize)> {
+        let n = self.intervals();
+        let mut s = Vec::with_capacity(n * NXA * (BLOCK + 1) + 2 * n);
+        for k in 0..n {
+            for i in 0..NXA {
+                let row = k * NXA + i;
+                s.extend((0..BLOCK).map(|j| (row, k * BLOCK + j)));
+                s.push((row, (k + 1) * BLOCK + i));
+            }
+        }
+        for k in 1..n {
+            s.push((n * NXA + k - 1, k * BLOCK + NXA + 1));
+            s.push((n * NXA + k - 1, (k - 1) * BLOCK + NXA + 1));
+        }
+        s
+    }
+    fn jacobian_values(&mut self, w: &[f64], _: bool, values: &mut [f64]) -> Eval {
+        let n = self.intervals();
+        let maps = self.maps(w, true)?;
+        let mut p = 0;
+        for (_, j) in maps.iter() {
+            let (a, b) = j.as_ref().expect("Jacobians computed");
+            for i in 0..NXA {
+                for j in 0..NXA {
+                    values[p] = a[(i, j)] * STATE_SCALE[j] / STATE_SCALE[i];
+                    p += 1;
+                }
+                for j in 0..NV {
+                    values[p] = b[(i, j)] * CONTROL_SCALE[j] / STATE_SCALE[i];
+                    p += 1;
+                }
+                values[p] = -1.0;
+                p += 1;
+            }
+        }
+        for _ in 1..n {
+            values[p] = 1.0;
+            values[p + 1] = -1.0;
+            p += 2;
+        }
+        Ok(())
+    }
+}
+
+/// The rider's integrator's index in a node's state (for callers that build
+/// warm starts from a run's samples).
+pub const RIDER_INTEGRATOR: usize = Z;
+
+/// The controls of a solution as a controller, to ride them in the closed loop:
+/// before the first node the rider's demand passes (there is none); at node `k`
+/// the brake command `c_k` (the demand itself where `c_k` is the period's least
+/// demand) and `tau_k`.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    /// The first node's time (s).
+    pub first: f64,
+    /// The control period (s).
+    pub period: f64,
+    /// `[c_k, tau_k]` per period (N m).
+    pub controls: Vec<[f64; 2]>,
+    /// The periods' least demands (N m).
+    pub lows: Vec<f64>,
+}
+
+impl<B: Bike + Sync> Limit<B> {
+    /// The controller that rides the controls of point `w`.
+    pub fn replay(&self, w: &[f64]) -> Replay {
+        let (_, controls) = self.trajectory(w);
+        Replay {
+            first: self.times[0],
+            period: self.settings.period,
+            lows: (0..self.intervals())
+                .map(|k| self.brake_bounds(k).0)
+                .collect(),
+            controls,
+        }
+    }
+}
+
+impl motodyn_control::Controller for Replay {
+    fn name(&self) -> &str {
+        "limit"
+    }
+    fn period(&self) -> Option<f64> {
+        Some(self.period)
+    }
+    fn reads_sensors(&self) -> bool {
+        false
+    }
+    fn reset(
+        &mut self,
+        _: &motodyn_control::LoopContext<'_>,
+    ) -> Result<(), motodyn_control::ControllerError> {
+        Ok(())
+    }
+    fn step(
+        &mut self,
+        obs: &motodyn_control::Observation,
+    ) -> Result<motodyn_control::Command, motodyn_control::ControllerError> {
+        let k = ((obs.t - self.first) / self.period).round();
+        if k < 0.0 || k as usize >= self.controls.len() {
+            return Ok(motodyn_control::Command::PASS);
+        }
+        let k = k as usize;
+        let [c, tau] = self.controls[k];
+        let trw = if c <= self.lows[k] + 1e-9 {
+            None
+        } else {
+            Some(c)
+        };
+        Ok(motodyn_control::Command {
+            trw,
+            tau_add: tau,
+            solver: None,
+        })
+    }
+}

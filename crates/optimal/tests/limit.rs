@@ -1,0 +1,144 @@
+//! The limit's transcription, checked piece by piece: the shooting map's exact
+//! derivatives against central differences, and a fixed cap's closed-loop run as
+//! a point of the problem (the map from its controls reproduces the loop's
+//! nodes, and the replay controller rides the loop's run again).
+
+use motodyn_control::{FixedCap, run};
+use motodyn_model::scenario::Scenario;
+use motodyn_model::state::*;
+use motodyn_model::{ModelKind, S3};
+use motodyn_optimal::Nlp;
+use motodyn_optimal::limit::{CONTROL_SCALE, Limit, LimitSettings, STATE_SCALE};
+use nalgebra::SVector;
+
+fn reference() -> (Scenario, Limit<S3>) {
+    let scenario = Scenario::reference();
+    let plant = S3::new(scenario.load_params().unwrap()).unwrap();
+    let limit = Limit::new(&scenario, plant, LimitSettings::default()).unwrap();
+    (scenario, limit)
+}
+
+/// The cap's controls at the nodes: its held command, no steering.
+fn cap_controls(scenario: &Scenario, limit: &Limit<S3>, cap: f64) -> Vec<[f64; 2]> {
+    let brake = scenario.brake_profile();
+    (0..limit.intervals())
+        .map(|k| [brake.demand(limit.times[k]).max(-cap), 0.0])
+        .collect()
+}
+
+#[test]
+fn the_problem_starts_at_the_first_period_of_braking_in_the_turn() {
+    let (scenario, limit) = reference();
+    // The demand leaves zero at 5 s: the first node is there, the last at t_end.
+    assert!((limit.times[0] - 5.0).abs() < 1e-12, "{}", limit.times[0]);
+    assert!((limit.times.last().unwrap() - scenario.run.t_end).abs() < 1e-9);
+    assert_eq!(limit.intervals(), 500);
+    // Ridden 5 s without braking, as the loop rides it (the turn's unstable
+    // capsize mode moves the roll by about 1e-4 rad from the trim's residual).
+    let r = run(&scenario, ModelKind::S3, &mut FixedCap { cap: 0.0 }).unwrap();
+    let s = r.samples.iter().find(|s| (s.t - 5.0).abs() < 1e-9).unwrap();
+    let loop_state = SVector::<f64, 14>::from_fn(|i, _| if i < NX { s.x[i] } else { s.z });
+    let off = (limit.start - loop_state)
+        .component_div(&SVector::from(STATE_SCALE))
+        .amax();
+    assert!(
+        off < 1e-5,
+        "{off:e}: {} against {}",
+        limit.start,
+        loop_state
+    );
+    // The brake bounds: the period's least demand (the ramp to -500 N m over 1 s
+    // is 5 N m per period) and zero.
+    let (lo, hi) = limit.brake_bounds(0);
+    assert!((lo + 5.0).abs() < 1e-9 && hi == 0.0, "{lo} {hi}");
+    assert_eq!(limit.num_variables(), 500 * 16 + 14);
+    assert_eq!(limit.num_constraints(), 500 * 14 + 499);
+}
+
+#[test]
+fn the_shooting_maps_derivatives_are_exact() {
+    let (scenario, limit) = reference();
+    // A state in hard braking: the cap of 200 N m ridden 0.6 s into the braking.
+    let controls = cap_controls(&scenario, &limit, 200.0);
+    let (states, _) = limit.trajectory(&limit.point_from_controls(&controls));
+    let (x, v, t) = (states[60], [-150.0, 4.0], limit.times[60]);
+    let (end, a, b) = limit.map_with_jacobians(&x, &v, t);
+    assert!((end - limit.map(&x, &v, t)).amax() < 1e-12);
+    for j in 0..16 {
+        let h = 1e-6
+            * if j < 14 {
+                STATE_SCALE[j]
+            } else {
+                CONTROL_SCALE[j - 14]
+            };
+        let at = |s: f64| {
+            let (mut xx, mut vv) = (x, v);
+            if j < 14 {
+                xx[j] += s * h;
+            } else {
+                vv[j - 14] += s * h;
+            }
+            limit.map(&xx, &vv, t)
+        };
+        let fd = (at(1.0) - at(-1.0)) / (2.0 * h);
+        for i in 0..14 {
+            let exact = if j < 14 { a[(i, j)] } else { b[(i, j - 14)] };
+            // Relative to the column's largest entry, scaled by the states' sizes.
+            let size = (0..14)
+                .map(|r| (if j < 14 { a[(r, j)] } else { b[(r, j - 14)] } / STATE_SCALE[r]).abs())
+                .fold(1e-12, f64::max);
+            let err = ((exact - fd[i]) / STATE_SCALE[i]).abs() / size;
+            assert!(
+                err < 1e-5,
+                "d end[{i}] / d[{j}]: exact {exact:e}, differences {:e}",
+                fd[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_fixed_caps_run_is_a_point_of_the_problem_and_rides_again() {
+    let (scenario, limit) = reference();
+    // (On S3 the reference lowside holds with 50 N m; it falls with 150.)
+    let cap = 50.0;
+    let r = run(&scenario, ModelKind::S3, &mut FixedCap { cap }).unwrap();
+    assert!(r.fall_time.is_none());
+    let controls = cap_controls(&scenario, &limit, cap);
+    let w = limit.point_from_controls(&controls);
+    let (states, _) = limit.trajectory(&w);
+    // The map's nodes are the loop's samples (DOPRI5 at 1e-9) to within the
+    // Runge-Kutta steps' error.
+    let mut worst = [0.0_f64; 3];
+    for (k, s) in states.iter().enumerate() {
+        let t = limit.times[k];
+        let sample = r
+            .samples
+            .iter()
+            .min_by(|p, q| (p.t - t).abs().total_cmp(&(q.t - t).abs()))
+            .unwrap();
+        assert!(
+            (sample.t - t).abs() < 1e-9,
+            "node {k} at {t} s: the nearest sample at {} s ({} samples)",
+            sample.t,
+            r.samples.len()
+        );
+        let xa = SVector::<f64, 14>::from_fn(|i, _| if i < NX { sample.x[i] } else { sample.z });
+        worst[0] = worst[0].max((s[X1] - xa[X1]).abs());
+        worst[1] = worst[1].max((s[PHI] - xa[PHI]).abs());
+        worst[2] = worst[2].max(((s - xa).component_div(&SVector::from(STATE_SCALE))).amax());
+    }
+    assert!(
+        worst[0] < 1e-4 && worst[1] < 1e-5 && worst[2] < 1e-3,
+        "x1 {:e} m/s, phi {:e} rad, scaled {:e}",
+        worst[0],
+        worst[1],
+        worst[2]
+    );
+    // Its controls, replayed, are the cap's run again.
+    let mut replay = limit.replay(&w);
+    let again = run(&scenario, ModelKind::S3, &mut replay).unwrap();
+    let (a, b) = (r.samples.last().unwrap(), again.samples.last().unwrap());
+    assert!((a.x - b.x).amax() < 1e-9, "{} against {}", a.x, b.x);
+    assert_eq!(r.fall_time, again.fall_time);
+}
