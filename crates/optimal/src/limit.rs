@@ -25,7 +25,7 @@
 //! would cost 136 directions per period against 16).
 
 use crate::nlp::{Eval, EvalFailed, Nlp};
-use motodyn_control::prediction::{NV, NXA, Prediction, V_TAU, V_TRW, Z};
+use motodyn_control::prediction::{NV, NXA, Prediction, V_TAU, V_TRW};
 use motodyn_linearize::trim::{TrimOptions, TurnTrim, steady_turn};
 use motodyn_model::Bike;
 use motodyn_model::laws::BrakeProfile;
@@ -459,10 +459,6 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         Ok(())
     }
 }
-
-/// The rider's integrator's index in a node's state (for callers that build
-/// warm starts from a run's samples).
-pub const RIDER_INTEGRATOR: usize = Z;
 
 /// The controls of a solution as a controller, to ride them in the closed loop:
 /// before the first node the rider's demand passes (there is none); at node `k`
