@@ -130,6 +130,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         xs[n][Y1],
         xs[n][PHI].to_degrees()
     );
+    // Where the replay leaves the solution's nodes, and what the loop clamped.
+    let (_, controls) = limit.trajectory(&s.x);
+    for (k, node) in xs.iter().enumerate() {
+        let t = limit.times[k];
+        if let Some(q) = rr.samples.iter().find(|q| (q.t - t).abs() < 1e-9) {
+            let (dx1, dphi) = (q.x[X1] - node[X1], q.x[PHI] - node[PHI]);
+            if k % 10 == 0 || dphi.abs() > 1e-2 {
+                let c = controls.get(k).copied().unwrap_or([f64::NAN; 2]);
+                let low = limit.brake_bounds(k.min(n - 1)).0;
+                println!(
+                    "node {k:3} t {t:.2}: dx1 {dx1:+.2e} dphi {dphi:+.2e}  c {:.2} (low {low:.2}, d(t_k) {:.2}) tau {:.2}",
+                    c[0],
+                    scenario.brake_profile().demand(t),
+                    c[1]
+                );
+            }
+            if dphi.abs() > 1e-2 {
+                break;
+            }
+        }
+    }
+    println!("replay clamps: {:?}", rr.clamps);
     println!(
         "replayed: fall {:?}, x1 end {:.5} against {:.5} (diff {:.2e})",
         rr.fall_time,

@@ -463,7 +463,7 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
 /// The controls of a solution as a controller, to ride them in the closed loop:
 /// before the first node the rider's demand passes (there is none); at node `k`
 /// the brake command `c_k` (the demand itself where `c_k` is the period's least
-/// demand) and `tau_k`.
+/// demand, to 1e-4 N m) and `tau_k`.
 #[derive(Debug, Clone)]
 pub struct Replay {
     /// The first node's time (s).
@@ -517,7 +517,11 @@ impl motodyn_control::Controller for Replay {
         }
         let k = k as usize;
         let [c, tau] = self.controls[k];
-        let trw = if c <= self.lows[k] + 1e-9 {
+        // An interior-point solution sits just inside its bounds (by about 1e-7
+        // of the scale): within 1e-6 of the scale (1e-4 N m) of the period's least
+        // demand it is the demand. (A command between that and d(t_k) the loop
+        // raises to d(t_k): the replay then differs.)
+        let trw = if c <= self.lows[k] + 1e-6 * CONTROL_SCALE[0] {
             None
         } else {
             Some(c)
