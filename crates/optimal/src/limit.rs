@@ -71,6 +71,17 @@ impl Default for LimitSettings {
     }
 }
 
+/// The least demand over `[t0, t1]` (N m, at most 0). The demand is piecewise
+/// linear: its least value is at an end or at a knot inside.
+fn least_demand(brake: &BrakeProfile, t0: f64, t1: f64) -> f64 {
+    let knots = brake.times.iter().filter(|&&t| t0 < t && t < t1);
+    [t0, t1]
+        .iter()
+        .chain(knots)
+        .map(|&t| brake.demand(t))
+        .fold(0.0_f64, f64::min)
+}
+
 /// The multiple-shooting NLP of the limit on one plant.
 pub struct Limit<B> {
     model: Prediction<B>,
@@ -119,9 +130,7 @@ impl<B: Bike + Sync> Limit<B> {
         let n_steps = (scenario.run.t_end / period).round() as usize;
         // The first control step whose period has a demand.
         let first = (0..n_steps)
-            .find(|&k| {
-                brake.demand(k as f64 * period) < 0.0 || brake.demand((k + 1) as f64 * period) < 0.0
-            })
+            .find(|&k| least_demand(&brake, k as f64 * period, (k + 1) as f64 * period) < 0.0)
             .ok_or_else(|| {
                 LimitError::NoBraking(format!(
                     "no brake demand before run.t_end = {} s",
@@ -174,11 +183,10 @@ impl<B: Bike + Sync> Limit<B> {
     /// The bounds on the brake command of period `k`: the period's least demand
     /// and zero.
     pub fn brake_bounds(&self, k: usize) -> (f64, f64) {
-        let (t0, t1) = (self.times[k], self.times[k + 1]);
-        let lo = (0..=20)
-            .map(|i| self.brake.demand(t0 + (t1 - t0) * i as f64 / 20.0))
-            .fold(0.0_f64, f64::min);
-        (lo.min(0.0), 0.0)
+        (
+            least_demand(&self.brake, self.times[k], self.times[k + 1]),
+            0.0,
+        )
     }
 
     fn applied(&self, c: f64, t: f64) -> (f64, f64) {

@@ -51,6 +51,13 @@ fn the_problem_starts_at_the_first_period_of_braking_in_the_turn() {
     // is 5 N m per period) and zero.
     let (lo, hi) = limit.brake_bounds(0);
     assert!((lo + 5.0).abs() < 1e-9 && hi == 0.0, "{lo} {hi}");
+    // A knot inside a period: its demand is the period's least, wherever it lies.
+    let mut spike = scenario.clone();
+    (spike.brake.times, spike.brake.torques) = (vec![5.0, 5.0033, 5.01], vec![0.0, -100.0, 0.0]);
+    let plant = S3::new(spike.load_params().unwrap()).unwrap();
+    let l = Limit::new(&spike, plant, LimitSettings::default()).unwrap();
+    assert_eq!(l.brake_bounds(0), (-100.0, 0.0));
+    assert_eq!(l.brake_bounds(1), (0.0, 0.0));
     assert_eq!(limit.num_variables(), 500 * 16 + 14);
     assert_eq!(limit.num_constraints(), 500 * 14 + 499);
 }
