@@ -85,6 +85,9 @@ pub struct RunSummary {
     pub brake_impulse_ratio: Option<f64>,
     /// Forward speed at the end (m/s).
     pub x1_end_mps: f64,
+    /// The speed the braking took off (m/s): the forward speed at the start of
+    /// braking minus at the end of the run (or the fall); null without braking.
+    pub speed_drop_mps: Option<f64>,
     /// QP solve time (ms).
     pub qp_solve_ms: Option<Spread>,
     /// Whole controller step time (ms), measured by the loop around each step
@@ -231,6 +234,7 @@ pub fn summarize(
         peak_abs_alpha_eq_front_deg: r.peak(|s| s.signals[af]).to_degrees(),
         brake_impulse_ratio: r.brake_impulse_ratio(BRAKE_WINDOW.0, BRAKE_WINDOW.1),
         x1_end_mps: r.samples.last().map_or(f64::NAN, |s| s.x[X1]),
+        speed_drop_mps: r.speed_drop(),
         qp_solve_ms: q.and_then(|q| spread(&q.solve_times, 1e3)),
         step_ms: spread(&r.step_times, 1e3),
         estimator_step_ms: spread(&r.estimator_times, 1e3),
@@ -625,7 +629,7 @@ pub fn label(s: &RunSummary) -> String {
 }
 
 /// The columns of the study's table (the terminal's and the report's).
-const TABLE_HEADER: [&str; 12] = [
+const TABLE_HEADER: [&str; 13] = [
     "plant",
     "controller",
     "fall [s]",
@@ -633,6 +637,7 @@ const TABLE_HEADER: [&str; 12] = [
     "peak |sigma_x,r|",
     "peak |alpha_eq,f| [deg]",
     "brake ratio",
+    "speed drop [m/s]",
     "x1 end [m/s]",
     "step ms med/p99/max",
     "QP iters med/max",
@@ -662,6 +667,7 @@ fn table_rows(runs: &[RunSummary]) -> Vec<Vec<String>> {
             format!("{:.3}", s.peak_abs_sigma_x_rear),
             format!("{:.1}", s.peak_abs_alpha_eq_front_deg),
             opt(s.brake_impulse_ratio, 3),
+            opt(s.speed_drop_mps, 3),
             format!("{:.2}", s.x1_end_mps),
             s.step_ms.map_or("-".into(), |m| {
                 format!("{:.2}/{:.2}/{:.2}", m.median, m.p99, m.max)

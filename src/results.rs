@@ -470,7 +470,7 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
             c.falls_before_braking,
             c.near_falls,
             o("no_turn"),
-            o("sim_error") + o("controller_error"),
+            o("error"),
             c.brake_ratio.map_or("-".into(), |r| format!(
                 "{:.3} / {:.3} / {:.3}",
                 r.median, r.p10, r.min

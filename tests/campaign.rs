@@ -2,7 +2,7 @@
 //! scenario and the parameters, results that do not depend on the thread count,
 //! resuming, a case without a turn, the reports.
 
-use motodyn::campaign::runner::{Options, Outcome, Row, run, run_case};
+use motodyn::campaign::runner::{Options, Outcome, Row, Status, run, run_case};
 use motodyn::campaign::{Campaign, CampaignController, apply, report, summary};
 use motodyn::error::Error;
 use motodyn_control::controller::{Command, Controller, ControllerError, LoopContext, Observation};
@@ -55,12 +55,14 @@ fn tmp(name: &str) -> PathBuf {
 /// The fields that are physics, not timing.
 fn physics(r: &Row) -> String {
     format!(
-        "{} {:?} {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+        "{} {:?} {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
         r.case,
         r.values,
         r.plant,
         r.controller,
         r.outcome,
+        r.status,
+        r.speed_drop_mps,
         r.cap_nm,
         r.fall_time_s,
         r.brake_impulse_ratio,
@@ -168,6 +170,26 @@ fn results_do_not_depend_on_the_thread_count_and_resume_runs_nothing_twice() {
         ("rider", 4, 1)
     );
     assert_eq!(rider.falls, 3, "the rider falls wherever a turn exists");
+    // The outcome says what happened to the bike (a run that fell is a fall,
+    // not "ok"); the run's status is a column of its own.
+    assert_eq!((rider.outcomes["fall"], rider.statuses["ok"]), (3, 3));
+    for r in &r1 {
+        let expected = match (r.status, r.fall_time_s, r.near_fall) {
+            (Status::NoTurn, ..) => Outcome::NoTurn,
+            (Status::Ok, Some(_), _) => Outcome::Fall,
+            (Status::Ok, None, Some(true)) => Outcome::NearFall,
+            (Status::Ok, None, _) => Outcome::Held,
+            _ => Outcome::Error,
+        };
+        assert_eq!(r.outcome, expected, "{r:?}");
+        // The speed drop: the forward speed at the start of braking minus at
+        // the end (held) or the fall, positive when the brake acted.
+        if r.status == Status::Ok {
+            let d = r.speed_drop_mps.unwrap();
+            assert!(d > 0.0 && d < 40.0, "{d}: {r:?}");
+        }
+    }
+    assert!(csv.lines().nth(1).unwrap().contains(",fall,ok,"), "{csv}");
     let cap70 = &s.controllers[1];
     assert_eq!(cap70.falls, 0);
     assert_eq!(cap70.falls_prevented, Some(3));
@@ -579,6 +601,24 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
             if name.ends_with("_ms") || name == "compute_s" {
                 continue;
             }
+            // Then `outcome` was the run's status (`ok` for a run that fell);
+            // now the status has a column of its own and the outcome says what
+            // happened to the bike.
+            if name == "outcome" {
+                assert_eq!(&g[column("status")], &w[i], "case {} status", &w[0]);
+                // (That file has no near_fall column: today's says.)
+                let fell = !w[header.iter().position(|h| h == "fall_time_s").unwrap()].is_empty();
+                let near = &g[column("near_fall")] == "true";
+                let bike = match (&w[i], fell, near) {
+                    ("ok", true, _) => "fall",
+                    ("ok", false, true) => "near_fall",
+                    ("ok", false, false) => "held",
+                    ("no_turn", ..) => "no_turn",
+                    _ => "error",
+                };
+                assert_eq!(&g[column("outcome")], bike, "case {} outcome", &w[0]);
+                continue;
+            }
             let gi = &g[column(name)];
             match (gi.parse::<f64>(), w[i].parse::<f64>()) {
                 (Ok(a), Ok(b)) => assert!(
@@ -617,7 +657,7 @@ kind = "grid"
     let c = Campaign::from_toml_str(text, "sensed.toml", Some(std::path::Path::new("."))).unwrap();
     let ((r1, d1), (r2, d2)) = (on_threads(&c, "s1", 1), on_threads(&c, "s2", 2));
     assert_eq!(r1.len(), 3);
-    assert!(r1.iter().all(|r| r.outcome == Outcome::Ok), "{r1:?}");
+    assert!(r1.iter().all(|r| r.status == Status::Ok), "{r1:?}");
     let p1: Vec<String> = r1.iter().map(physics).collect();
     let p2: Vec<String> = r2.iter().map(physics).collect();
     assert_eq!(p1, p2);
@@ -781,8 +821,9 @@ fn a_controller_that_fails_on_some_cases_gives_their_rows_its_error_and_the_camp
     assert_eq!(rows.len(), 4 * 5);
     for r in rows.iter().filter(|r| r.controller == "fails") {
         let steep = r.values["turn.roll"] < -35f64.to_radians();
-        match r.outcome {
-            Outcome::ControllerError => {
+        match r.status {
+            Status::ControllerError => {
+                assert_eq!(r.outcome, Outcome::Error);
                 assert!(steep, "{r:?}");
                 let e = r.error.as_deref().unwrap();
                 assert!(
@@ -790,14 +831,14 @@ fn a_controller_that_fails_on_some_cases_gives_their_rows_its_error_and_the_camp
                     "{e}"
                 );
             }
-            Outcome::Ok => assert!(!steep, "{r:?}"),
-            Outcome::NoTurn => {}
+            Status::Ok => assert!(!steep, "{r:?}"),
+            Status::NoTurn => assert_eq!(r.outcome, Outcome::NoTurn),
             other => panic!("{other:?}: {r:?}"),
         }
     }
     let errors = rows
         .iter()
-        .filter(|r| r.outcome == Outcome::ControllerError)
+        .filter(|r| r.status == Status::ControllerError)
         .count();
     assert!(errors >= 1, "{errors}");
     std::fs::remove_dir_all(&dir).ok();

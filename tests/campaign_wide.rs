@@ -7,7 +7,7 @@
 //! `motodyn campaign campaigns/lowside-wide.toml --out out/wide` (13
 //! minutes on 2 cores; docs/CAMPAIGNS.md, "The wide envelope").
 
-use motodyn::campaign::runner::{Outcome, Row, run_case};
+use motodyn::campaign::runner::{Outcome, Row, Status, run_case};
 use motodyn::campaign::{Campaign, summary};
 use std::collections::BTreeMap;
 
@@ -119,7 +119,7 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
                 mpc.near_fall
             );
         }
-        if mpc.outcome == Outcome::Ok {
+        if mpc.status == Status::Ok {
             // Every control step's QP status is counted.
             let q = mpc.qp_statuses.as_ref().expect("the MPC's QP statuses");
             assert!(q.values().sum::<usize>() > 900, "case {case}: {q:?}");
@@ -127,17 +127,21 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
         }
     }
     // The rows that are not ok: each with a typed cause.
-    for r in rows.iter().filter(|r| r.outcome != Outcome::Ok) {
+    for r in rows.iter().filter(|r| r.status != Status::Ok) {
         let cause = r.cause.as_deref().unwrap_or("none");
         assert!(
             !matches!(cause, "none" | "unknown" | "model_error"),
             "case {} {}: {:?} without a typed cause: {:?}",
             r.case,
             r.controller,
-            r.outcome,
+            r.status,
             r.error
         );
-        if r.outcome == Outcome::SimError {
+        assert!(
+            matches!(r.outcome, Outcome::Error | Outcome::NoTurn),
+            "{r:?}"
+        );
+        if r.status == Status::SimError {
             assert!(
                 cause.ends_with("_in_a_fall"),
                 "case {} {}: {cause}",
@@ -150,7 +154,8 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
     assert_eq!(get(2, "mpc").outcome, Outcome::NoTurn);
     assert_eq!(get(2, "mpc").cause.as_deref(), Some("no_steady_turn"));
     let rider26 = get(26, "rider");
-    assert_eq!(rider26.outcome, Outcome::SimError, "{rider26:?}");
+    assert_eq!(rider26.status, Status::SimError, "{rider26:?}");
+    assert_eq!(rider26.outcome, Outcome::Error);
     assert_eq!(
         rider26.cause.as_deref(),
         Some("step_size_too_small_in_a_fall")
@@ -166,7 +171,7 @@ fn where_the_best_cap_holds_the_mpc_holds_and_every_failure_has_a_counted_cause(
     let s = summary::summarize(&c, &rows);
     for k in &s.controllers {
         let not_ok: usize = k
-            .outcomes
+            .statuses
             .iter()
             .filter(|(o, _)| o.as_str() != "ok")
             .map(|(_, n)| n)

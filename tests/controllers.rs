@@ -11,7 +11,7 @@ use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_mpc::builtin::ControllerKind;
 
-const FIELDS: [&str; 26] = [
+const FIELDS: [&str; 27] = [
     "plant",
     "controller",
     "prediction_model",
@@ -25,6 +25,7 @@ const FIELDS: [&str; 26] = [
     "peak_abs_alpha_eq_front_deg",
     "brake_impulse_ratio",
     "x1_end_mps",
+    "speed_drop_mps",
     "qp_solve_ms",
     "step_ms",
     "qp_iterations",
@@ -55,6 +56,12 @@ fn check_fields(v: &serde_json::Value) {
         assert!(v[f].as_f64().unwrap().is_finite(), "{f}: {v}");
     }
     assert!(v["x1_end_mps"].as_f64().unwrap() > 20.0, "{v}");
+    // What the braking took off: positive, and from no more than the turn's speed.
+    let drop = v["speed_drop_mps"].as_f64().unwrap();
+    assert!(
+        drop > 0.0 && v["x1_end_mps"].as_f64().unwrap() + drop <= 40.0 + 1e-9,
+        "{v}"
+    );
     assert!(v["compute_s"].as_f64().unwrap() > 0.0, "{v}");
     // The reference has no [controller] section: the controller knew the plant's.
     assert_eq!(v["nominal"], "plant", "{v}");

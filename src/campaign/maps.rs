@@ -2,7 +2,7 @@
 //! scatter plots coloured by outcome for random ones.
 
 use super::Campaign;
-use super::runner::{Outcome, Row};
+use super::runner::{Outcome, Row, Status};
 use super::summary::quantile;
 use crate::error::Result;
 use crate::record::FigureRef;
@@ -113,9 +113,8 @@ pub(super) fn maps_with_refs(
                     let mut ratios = Vec::new();
                     for j in 0..ys.len() {
                         for i in 0..xs.len() {
-                            let ok: Vec<&&Row> = cell_rows(i, j)
-                                .filter(|r| r.outcome == Outcome::Ok)
-                                .collect();
+                            let ok: Vec<&&Row> =
+                                cell_rows(i, j).filter(|r| r.status == Status::Ok).collect();
                             falls.push((!ok.is_empty()).then(|| {
                                 ok.iter().filter(|r| !r.held()).count() as f64 / ok.len() as f64
                             }));
@@ -170,11 +169,11 @@ pub(super) fn maps_with_refs(
                         label,
                     );
                 } else {
-                    let color = |r: &Row| match (r.outcome, r.held()) {
-                        (Outcome::Ok, true) => RGBColor(26, 152, 80),
-                        (Outcome::Ok, false) => RGBColor(215, 48, 39),
-                        (Outcome::NoTurn, _) => RGBColor(170, 170, 170),
-                        _ => RGBColor(0, 0, 0),
+                    let color = |r: &Row| match r.outcome {
+                        Outcome::Held => RGBColor(26, 152, 80),
+                        Outcome::Fall | Outcome::NearFall => RGBColor(215, 48, 39),
+                        Outcome::NoTurn => RGBColor(170, 170, 170),
+                        Outcome::Error => RGBColor(0, 0, 0),
                     };
                     let pts: Vec<&&Row> = mine
                         .iter()

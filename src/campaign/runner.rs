@@ -21,10 +21,41 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-/// How a row ended.
+/// What happened to the bike in a row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
+    /// It stayed up: no fall, the roll within the scenario's band of the turn's
+    /// throughout and back within 5 deg of it at the end.
+    Held,
+    /// It fell (`fall_time_s` says when).
+    Fall,
+    /// No fall, but the roll left the band or did not come back.
+    NearFall,
+    /// The plant has no steady turn at the case's speed and roll.
+    NoTurn,
+    /// The simulation or the controller failed (`status`, `cause` and `error`
+    /// say which and why).
+    Error,
+}
+
+impl Outcome {
+    /// The name in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Held => "held",
+            Self::Fall => "fall",
+            Self::NearFall => "near_fall",
+            Self::NoTurn => "no_turn",
+            Self::Error => "error",
+        }
+    }
+}
+
+/// How a row's run ended, as a program sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
     /// The run went to its end or to a fall.
     Ok,
     /// The plant has no steady turn at the case's speed and roll.
@@ -35,7 +66,7 @@ pub enum Outcome {
     ControllerError,
 }
 
-impl Outcome {
+impl Status {
     /// The name in files.
     pub fn name(self) -> &'static str {
         match self {
@@ -94,8 +125,11 @@ pub struct Row {
     pub plant: String,
     /// Controller label.
     pub controller: String,
-    /// How it ended.
+    /// What happened to the bike: held, fall, near_fall, no_turn or error.
     pub outcome: Outcome,
+    /// How the run ended: ok (to its end or a fall), no_turn, sim_error or
+    /// controller_error.
+    pub status: Status,
     /// The error, if it failed.
     pub error: Option<String>,
     /// The failure's typed cause, as the summary counts it ([`cause`]): null
@@ -136,6 +170,10 @@ pub struct Row {
     pub peak_abs_sigma_x_rear: Option<f64>,
     /// Forward speed at the end (m/s).
     pub x1_end_mps: Option<f64>,
+    /// The speed the braking took off (m/s): the forward speed at the start of
+    /// braking minus at the end of the run (or the fall).
+    #[serde(default)]
+    pub speed_drop_mps: Option<f64>,
     /// Controller step time, median (ms).
     pub step_median_ms: Option<f64>,
     /// Controller step time, 99th percentile (ms).
@@ -167,17 +205,17 @@ pub struct Row {
 }
 
 impl Row {
-    /// Whether the bike stayed up (an `ok` row without a fall or a near fall).
+    /// Whether the bike stayed up.
     pub fn held(&self) -> bool {
-        self.outcome == Outcome::Ok && self.fall_time_s.is_none() && self.near_fall != Some(true)
+        self.outcome == Outcome::Held
     }
-    /// Whether the bike nearly fell (an `ok` row with a near fall).
+    /// Whether the bike nearly fell.
     pub fn nearly_fell(&self) -> bool {
-        self.outcome == Outcome::Ok && self.near_fall == Some(true)
+        self.outcome == Outcome::NearFall
     }
-    /// Whether the bike fell (an `ok` row with a fall).
+    /// Whether the bike fell.
     pub fn fell(&self) -> bool {
-        self.outcome == Outcome::Ok && self.fall_time_s.is_some()
+        self.outcome == Outcome::Fall
     }
 }
 
@@ -238,18 +276,18 @@ pub fn cause(e: &ControlError, max_roll_deviation: f64) -> String {
     }
 }
 
-fn classify(e: &ControlError) -> Outcome {
+fn classify(e: &ControlError) -> Status {
     match e {
         ControlError::Linearize(
             LinearizeError::NoSuchTurn { .. } | LinearizeError::NotConverged { .. },
-        ) => Outcome::NoTurn,
+        ) => Status::NoTurn,
         ControlError::ControllerReset { .. }
         | ControlError::ControllerStep { .. }
         | ControlError::BadCommand { .. }
         | ControlError::Estimator { .. }
         | ControlError::Riccati { .. }
-        | ControlError::Solver(_) => Outcome::ControllerError,
-        _ => Outcome::SimError,
+        | ControlError::Solver(_) => Status::ControllerError,
+        _ => Status::SimError,
     }
 }
 
@@ -264,7 +302,8 @@ fn row_of(
         values: values.clone(),
         plant: format!("{plant:?}"),
         controller: label.to_string(),
-        outcome: Outcome::Ok,
+        outcome: Outcome::Held,
+        status: Status::Ok,
         error: None,
         cause: None,
         cap_nm: None,
@@ -280,6 +319,7 @@ fn row_of(
         peak_abs_alpha_eq_front_deg: None,
         peak_abs_sigma_x_rear: None,
         x1_end_mps: None,
+        speed_drop_mps: None,
         step_median_ms: None,
         step_p99_ms: None,
         step_max_ms: None,
@@ -292,7 +332,12 @@ fn row_of(
     };
     match result {
         Err(e) => {
-            row.outcome = classify(&e);
+            row.status = classify(&e);
+            row.outcome = if row.status == Status::NoTurn {
+                Outcome::NoTurn
+            } else {
+                Outcome::Error
+            };
             row.cause = Some(cause(&e, max_roll_deviation));
             row.error = Some(e.to_string());
         }
@@ -312,6 +357,14 @@ fn row_of(
             row.peak_abs_alpha_eq_front_deg = Some(s.peak_abs_alpha_eq_front_deg);
             row.peak_abs_sigma_x_rear = Some(s.peak_abs_sigma_x_rear);
             row.x1_end_mps = Some(s.x1_end_mps);
+            row.speed_drop_mps = s.speed_drop_mps;
+            row.outcome = if s.fall_time_s.is_some() {
+                Outcome::Fall
+            } else if s.near_fall {
+                Outcome::NearFall
+            } else {
+                Outcome::Held
+            };
             row.step_median_ms = s.step_ms.map(|m| m.median);
             row.step_p99_ms = s.step_ms.map(|m| m.p99);
             row.step_max_ms = s.step_ms.map(|m| m.max);
@@ -599,7 +652,7 @@ pub fn run(c: &Campaign, out: &Path, opts: Options) -> Result<Vec<Row>> {
                 if row.fell() {
                     falls.fetch_add(1, Ordering::Relaxed);
                 }
-                if row.outcome != super::runner::Outcome::Ok {
+                if row.status != super::runner::Status::Ok {
                     failures.fetch_add(1, Ordering::Relaxed);
                 }
                 bar.set_message(format!(

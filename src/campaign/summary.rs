@@ -3,7 +3,7 @@
 //! their text (`summary.txt`).
 
 use super::Campaign;
-use super::runner::{Outcome, Row};
+use super::runner::{Outcome, Row, Status};
 use motodyn_analysis::text::TextTable;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -28,8 +28,12 @@ pub struct ControllerSummary {
     pub controller: String,
     /// Cases run.
     pub cases: usize,
-    /// Outcomes counted.
+    /// What happened to the bike, counted: held, fall, near_fall, no_turn,
+    /// error.
     pub outcomes: BTreeMap<String, usize>,
+    /// How the runs ended, counted: ok, no_turn, sim_error, controller_error.
+    #[serde(default)]
+    pub statuses: BTreeMap<String, usize>,
     /// Cases where it fell.
     pub falls: usize,
     /// Cases where it nearly fell (no fall, but the roll left the turn's by more
@@ -45,6 +49,10 @@ pub struct ControllerSummary {
     pub falls_prevented: Option<usize>,
     /// Brake ratio over the cases it kept the bike up.
     pub brake_ratio: Option<RatioStats>,
+    /// Speed drop over the cases it kept the bike up (m/s): what its braking
+    /// took off.
+    #[serde(default)]
+    pub speed_drop_mps: Option<RatioStats>,
     /// Largest peak |phi| over the cases it kept the bike up (deg).
     pub worst_peak_roll_deg: Option<f64>,
     /// Largest per-run step p99 (ms).
@@ -300,9 +308,10 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
         let reference = c.file.reference.as_ref().map(|r| (r.clone(), get(r)));
         for label in &labels {
             let mine = get(label);
-            let mut outcomes = BTreeMap::new();
+            let (mut outcomes, mut statuses) = (BTreeMap::new(), BTreeMap::new());
             for r in mine.values() {
                 *outcomes.entry(r.outcome.name().to_string()).or_insert(0) += 1;
+                *statuses.entry(r.status.name().to_string()).or_insert(0) += 1;
             }
             let held: Vec<&&Row> = mine.values().filter(|r| r.held()).collect();
             let mut ratios: Vec<f64> = held.iter().filter_map(|r| r.brake_impulse_ratio).collect();
@@ -319,6 +328,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 controller: label.to_string(),
                 cases: mine.len(),
                 outcomes,
+                statuses,
                 falls: mine.values().filter(|r| r.fell()).count(),
                 near_falls: mine.values().filter(|r| r.nearly_fell()).count(),
                 falls_before_braking: mine
@@ -365,6 +375,15 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                     p10: quantile(&ratios, 0.1),
                     min: ratios[0],
                 }),
+                speed_drop_mps: {
+                    let mut d: Vec<f64> = held.iter().filter_map(|r| r.speed_drop_mps).collect();
+                    d.sort_by(f64::total_cmp);
+                    (!d.is_empty()).then(|| RatioStats {
+                        median: quantile(&d, 0.5),
+                        p10: quantile(&d, 0.1),
+                        min: d[0],
+                    })
+                },
                 worst_peak_roll_deg: max(&|r| r.peak_abs_phi_deg, &mut held.iter().map(|r| **r)),
                 worst_step_p99_ms: max(&|r| r.step_p99_ms, &mut mine.values().copied()),
                 worst_step_max_ms: max(&|r| r.step_max_ms, &mut mine.values().copied()),
@@ -381,7 +400,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 },
                 causes: {
                     let mut m = BTreeMap::new();
-                    for r in mine.values().filter(|r| r.outcome != Outcome::Ok) {
+                    for r in mine.values().filter(|r| r.status != Status::Ok) {
                         let k = r.cause.clone().unwrap_or_else(|| "unknown".into());
                         *m.entry(k).or_insert(0) += 1;
                     }
@@ -484,7 +503,7 @@ pub(super) fn controller_rows(s: &Summary) -> Vec<Vec<String>> {
             c.near_falls.to_string(),
             c.falls_prevented.map_or("-".into(), |v| v.to_string()),
             o(c, "no_turn").to_string(),
-            (o(c, "sim_error") + o(c, "controller_error")).to_string(),
+            o(c, "error").to_string(),
             c.brake_ratio.map_or("-".into(), |r| {
                 format!("{:.3}/{:.3}/{:.3}", r.median, r.p10, r.min)
             }),

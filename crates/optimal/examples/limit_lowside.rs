@@ -112,6 +112,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (xs, _) = limit.trajectory(&s.x);
     let drop = xs[0][X1] - xs[n][X1];
     println!(
+        "relaxed: speed drop {drop:.4} m/s; {} iterations, KKT {:.2e}, violation {:.2e}",
+        s.iterations, s.kkt_residual, s.max_violation
+    );
+    // Restricted to what the loop rides, from the relaxed solution.
+    let w = limit.restrict(&s.x);
+    let passes = limit
+        .brake_sets()
+        .iter()
+        .filter(|b| **b == motodyn_optimal::limit::BrakeSet::Pass)
+        .count();
+    println!("restricted: {passes} periods pass the demand");
+    limit.start_from(w);
+    let started = std::time::Instant::now();
+    let result = solve(&mut limit, &options);
+    println!("restricted solve: {:.1} s", started.elapsed().as_secs_f64());
+    let s = match result {
+        Ok(s) => s,
+        Err(motodyn_optimal::OptimalError::NotSolved(s)) => {
+            println!("NOT SOLVED: {}", s.status.name());
+            *s
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let (xs, _) = limit.trajectory(&s.x);
+    let drop = xs[0][X1] - xs[n][X1];
+    println!(
         "limit: speed drop {drop:.4} m/s ({:.3} of the cap's {drop_cap:.4}); {} iterations, KKT {:.2e}, violation {:.2e}",
         drop / drop_cap,
         s.iterations,

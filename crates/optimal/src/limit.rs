@@ -58,6 +58,10 @@ pub struct LimitSettings {
     pub final_band: f64,
     /// The least rear spin (rad/s): the wheel turns forward.
     pub min_rear_spin: f64,
+    /// How far inside the roll bands the nodes stay (rad): the optimum rides on
+    /// a band's edge, and the loop's run of its controls (another integrator)
+    /// must not cross it. 1e-3 rad (0.06 deg).
+    pub band_margin: f64,
 }
 
 impl Default for LimitSettings {
@@ -67,6 +71,7 @@ impl Default for LimitSettings {
             substeps: 10,
             final_band: 5f64.to_radians(),
             min_rear_spin: 0.0,
+            band_margin: 1e-3,
         }
     }
 }
@@ -80,6 +85,22 @@ fn least_demand(brake: &BrakeProfile, t0: f64, t1: f64) -> f64 {
         .chain(knots)
         .map(|&t| brake.demand(t))
         .fold(0.0_f64, f64::min)
+}
+
+/// What the brake command of a period may be. The loop lets a command through
+/// in `[d(t_k), 0]` or passes the rider's demand `d(t)`; while the demand ramps
+/// up, `d(t)` falls below `d(t_k)` within the period, and the two are apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BrakeSet {
+    /// `[least demand over the period, 0]`: the loop's commands, the rider's
+    /// demand (at the least demand), and on a ramp commands between that the
+    /// loop would raise to `d(t_k)`. A relaxation: its optimum bounds every
+    /// controller's run from above, but may not ride in the loop.
+    Relaxed,
+    /// The rider's demand passes (the command fixed at the period's least demand).
+    Pass,
+    /// A command the loop lets through: `[d(t_k), 0]`.
+    Command,
 }
 
 /// The multiple-shooting NLP of the limit on one plant.
@@ -97,6 +118,7 @@ pub struct Limit<B> {
     tau_max: f64,
     tau_step: f64,
     start_point: Vec<f64>,
+    sets: Vec<BrakeSet>,
     /// The maps of the last point `x` (values and Jacobians), by period.
     cache: Option<(Vec<f64>, Vec<(Xa, Option<(Ja, Jv)>)>)>,
 }
@@ -150,6 +172,7 @@ impl<B: Bike + Sync> Limit<B> {
             start: Xa::zeros(),
             settings,
             start_point: Vec::new(),
+            sets: Vec::new(),
             cache: None,
         };
         // Ride the turn to the first node without braking or steering (the loop's
@@ -165,6 +188,7 @@ impl<B: Bike + Sync> Limit<B> {
             }
         }
         me.start = xa;
+        me.sets = vec![BrakeSet::Relaxed; me.intervals()];
         let controls = vec![[0.0, 0.0]; me.intervals()];
         me.start_point = me.point_from_controls(&controls);
         Ok(me)
@@ -180,13 +204,45 @@ impl<B: Bike + Sync> Limit<B> {
         self.trim.roll
     }
 
-    /// The bounds on the brake command of period `k`: the period's least demand
-    /// and zero.
+    /// The bounds on the brake command of period `k` in its set (see
+    /// [`BrakeSet`]; all start [`BrakeSet::Relaxed`]).
     pub fn brake_bounds(&self, k: usize) -> (f64, f64) {
-        (
-            least_demand(&self.brake, self.times[k], self.times[k + 1]),
-            0.0,
-        )
+        let low = least_demand(&self.brake, self.times[k], self.times[k + 1]);
+        match self.sets[k] {
+            BrakeSet::Relaxed => (low, 0.0),
+            BrakeSet::Pass => (low, low),
+            BrakeSet::Command => (self.brake.demand(self.times[k]).min(0.0), 0.0),
+        }
+    }
+
+    /// The periods' brake sets.
+    pub fn brake_sets(&self) -> &[BrakeSet] {
+        &self.sets
+    }
+
+    /// Restricts every period's brake to what the loop can ride, by the command
+    /// of point `w` (a relaxed solution): a command at or above `d(t_k)` stays a
+    /// command; one below goes to the nearer of the rider's demand (pass) and
+    /// `d(t_k)`. Returns `w` with its commands moved into their sets, to start
+    /// the restricted solve from.
+    pub fn restrict(&mut self, w: &[f64]) -> Vec<f64> {
+        let mut out = w.to_vec();
+        for k in 0..self.intervals() {
+            let low = least_demand(&self.brake, self.times[k], self.times[k + 1]);
+            let d = self.brake.demand(self.times[k]).min(0.0);
+            let c = Self::control_at(w, k)[0];
+            let (set, c) = if c >= d {
+                (BrakeSet::Command, c)
+            } else if c - low < d - c {
+                (BrakeSet::Pass, low)
+            } else {
+                (BrakeSet::Command, d)
+            };
+            self.sets[k] = set;
+            out[k * BLOCK + NXA] = c / CONTROL_SCALE[0];
+        }
+        self.cache = None;
+        out
     }
 
     fn applied(&self, c: f64, t: f64) -> (f64, f64) {
@@ -296,6 +352,48 @@ impl<B: Bike + Sync> Limit<B> {
         self.point(&states, controls)
     }
 
+    /// A closed-loop run's nodes and commands as a point (to start from it): the
+    /// samples at the nodes' times, the brake command as the loop applied it at
+    /// the node (the applied torque over the wheel-lock guard's factor, the
+    /// demand where the wheel is locked), the added steering torque. After a fall
+    /// the last sample stands for the nodes left.
+    pub fn point_from_run(&self, run: &motodyn_control::ClosedLoopRun) -> Vec<f64> {
+        let rate = self.brake.lock_guard_rate;
+        let nearest = |t: f64| {
+            run.samples
+                .iter()
+                .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
+                .expect("a run has samples")
+        };
+        let states: Vec<Xa> = self
+            .times
+            .iter()
+            .map(|&t| {
+                let s = nearest(t);
+                Xa::from_fn(|i, _| if i < NX { s.x[i] } else { s.z })
+            })
+            .collect();
+        let controls: Vec<[f64; 2]> = (0..self.intervals())
+            .map(|k| {
+                let s = nearest(self.times[k]);
+                let guard = (s.x[THRD] / rate).tanh();
+                let c = if guard > 0.5 {
+                    s.trw_applied / guard
+                } else {
+                    s.trw_demand
+                };
+                let (lo, hi) = self.brake_bounds(k);
+                let tau = if k == 0 {
+                    self.tau_max.min(self.tau_step)
+                } else {
+                    self.tau_max
+                };
+                [c.clamp(lo, hi), s.tau_add.clamp(-tau, tau)]
+            })
+            .collect();
+        self.point(&states, &controls)
+    }
+
     /// Start the solve from `point` (see [`Limit::point`]).
     pub fn start_from(&mut self, point: Vec<f64>) {
         self.start_point = point;
@@ -372,7 +470,7 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
                 self.settings.final_band
             } else {
                 self.band
-            };
+            } - self.settings.band_margin;
             l[k * BLOCK + PHI] = (phi_t - band) / STATE_SCALE[PHI];
             u[k * BLOCK + PHI] = (phi_t + band) / STATE_SCALE[PHI];
             l[k * BLOCK + THRD] = self.settings.min_rear_spin / STATE_SCALE[THRD];
@@ -482,18 +580,34 @@ pub struct Replay {
     pub controls: Vec<[f64; 2]>,
     /// The periods' least demands (N m).
     pub lows: Vec<f64>,
+    /// The periods where the rider's demand passes.
+    pub pass: Vec<bool>,
 }
 
 impl<B: Bike + Sync> Limit<B> {
     /// The controller that rides the controls of point `w`.
     pub fn replay(&self, w: &[f64]) -> Replay {
         let (_, controls) = self.trajectory(w);
+        let lows: Vec<f64> = (0..self.intervals())
+            .map(|k| least_demand(&self.brake, self.times[k], self.times[k + 1]))
+            .collect();
+        // An interior-point solution sits just inside its bounds (by about 1e-7
+        // of the scale): a relaxed command within 1e-6 of the scale (1e-4 N m)
+        // of the period's least demand is the demand. (A relaxed command between
+        // that and d(t_k) the loop raises to d(t_k): the replay then differs;
+        // see [`Limit::restrict`].)
+        let pass = (0..self.intervals())
+            .map(|k| match self.sets[k] {
+                BrakeSet::Pass => true,
+                BrakeSet::Command => false,
+                BrakeSet::Relaxed => controls[k][0] <= lows[k] + 1e-6 * CONTROL_SCALE[0],
+            })
+            .collect();
         Replay {
             first: self.times[0],
             period: self.settings.period,
-            lows: (0..self.intervals())
-                .map(|k| self.brake_bounds(k).0)
-                .collect(),
+            lows,
+            pass,
             controls,
         }
     }
@@ -525,19 +639,94 @@ impl motodyn_control::Controller for Replay {
         }
         let k = k as usize;
         let [c, tau] = self.controls[k];
-        // An interior-point solution sits just inside its bounds (by about 1e-7
-        // of the scale): within 1e-6 of the scale (1e-4 N m) of the period's least
-        // demand it is the demand. (A command between that and d(t_k) the loop
-        // raises to d(t_k): the replay then differs.)
-        let trw = if c <= self.lows[k] + 1e-6 * CONTROL_SCALE[0] {
-            None
-        } else {
-            Some(c)
-        };
+        let trw = if self.pass[k] { None } else { Some(c) };
         Ok(motodyn_control::Command {
             trw,
             tau_add: tau,
             solver: None,
+        })
+    }
+}
+
+/// A limit solved: the relaxed problem, then (where its optimum asks the loop for
+/// a command it cannot let through) the problem restricted to what the loop
+/// rides ([`Limit::restrict`]).
+#[derive(Debug, Clone)]
+pub struct LimitSolution {
+    /// The solution that rides in the loop (the restricted one, or the relaxed
+    /// one where no command had to move).
+    pub solution: crate::Solution,
+    /// The relaxed problem's speed drop (m/s): an upper bound for every
+    /// controller with the loop's authority.
+    pub relaxed_speed_drop: f64,
+    /// The speed drop of [`LimitSolution::solution`] (m/s): the forward speed at
+    /// the first node minus at the last.
+    pub speed_drop: f64,
+    /// Whether the restricted problem was solved (a command moved by more than
+    /// 0.01 N m into the loop's sets, or the moved point violated a constraint
+    /// by more than the tolerance).
+    pub restricted: bool,
+    /// Iterations of both solves.
+    pub iterations: usize,
+    /// Wall time of both solves (s).
+    pub solve_s: f64,
+}
+
+impl<B: Bike + Sync> Limit<B> {
+    /// The speed drop of point `w` (m/s).
+    pub fn speed_drop(&self, w: &[f64]) -> f64 {
+        let n = self.intervals();
+        (w[X1] - w[n * BLOCK + X1]) * STATE_SCALE[X1]
+    }
+
+    /// Solves the relaxed problem from the start point, then the restricted one
+    /// if its optimum needs it. Every period's set is reset to relaxed first.
+    pub fn solve(
+        &mut self,
+        options: &crate::Options,
+    ) -> Result<LimitSolution, crate::OptimalError> {
+        self.sets.fill(BrakeSet::Relaxed);
+        self.cache = None;
+        let relaxed = crate::solve(self, options)?;
+        let relaxed_speed_drop = self.speed_drop(&relaxed.x);
+        let moved = self.restrict(&relaxed.x);
+        let shift = (0..self.intervals())
+            .map(|k| (moved[k * BLOCK + NXA] - relaxed.x[k * BLOCK + NXA]).abs())
+            .fold(0.0, f64::max);
+        // An interior-point solution at a bound sits inside it by about the
+        // barrier parameter: a command moved by no more than 0.01 N m into its
+        // set is that solution, checked again at the moved point (the violation
+        // and the KKT residual of the restricted problem there).
+        if shift <= 1e-4 {
+            let (kkt, violation, g) =
+                crate::optimality(self, &moved, &relaxed.lambda, &relaxed.z_l, &relaxed.z_u);
+            if violation <= options.constr_viol_tol.max(1e-6) {
+                let mut solution = relaxed;
+                solution.x = moved;
+                solution.g = g;
+                solution.kkt_residual = kkt;
+                solution.max_violation = violation;
+                return Ok(LimitSolution {
+                    speed_drop: self.speed_drop(&solution.x),
+                    relaxed_speed_drop,
+                    restricted: false,
+                    iterations: solution.iterations,
+                    solve_s: solution.solve_s,
+                    solution,
+                });
+            }
+        }
+        let first = std::mem::replace(&mut self.start_point, moved);
+        let restricted = crate::solve(self, options);
+        self.start_point = first;
+        let restricted = restricted?;
+        Ok(LimitSolution {
+            speed_drop: self.speed_drop(&restricted.x),
+            relaxed_speed_drop,
+            restricted: true,
+            iterations: relaxed.iterations + restricted.iterations,
+            solve_s: relaxed.solve_s + restricted.solve_s,
+            solution: restricted,
         })
     }
 }

@@ -149,3 +149,78 @@ fn a_fixed_caps_run_is_a_point_of_the_problem_and_rides_again() {
     assert!((a.x - b.x).amax() < 1e-9, "{} against {}", a.x, b.x);
     assert_eq!(r.fall_time, again.fall_time);
 }
+
+/// The loop's verdict on a run as the limit poses it: no fall, the roll within
+/// the band throughout and within 5 deg of the turn's at the end.
+fn holds(r: &motodyn_control::ClosedLoopRun) -> bool {
+    r.held()
+}
+
+/// The limit of a short lowside (the reference braking cut at 5.6 s: 60
+/// periods) solved from the best cap's run: it takes off at least the cap's
+/// speed (and the rider's where the rider holds), and its controls replayed in
+/// the closed loop hold with the same speed drop to 1e-3 m/s.
+#[cfg(feature = "ipopt")]
+#[test]
+fn the_limit_of_a_short_lowside_bounds_the_caps_and_rides_in_the_loop() {
+    let mut scenario = Scenario::reference();
+    scenario.run.t_end = 5.6;
+    let plant = S3::new(scenario.load_params().unwrap()).unwrap();
+    let mut limit = Limit::new(&scenario, plant, LimitSettings::default()).unwrap();
+    let mut best: Option<(f64, motodyn_control::ClosedLoopRun)> = None;
+    for cap in (0..=500).step_by(25) {
+        let r = run(&scenario, ModelKind::S3, &mut FixedCap { cap: cap as f64 }).unwrap();
+        if holds(&r) {
+            best = Some((cap as f64, r));
+        }
+    }
+    let (cap, best) = best.expect("a cap holds");
+    let cap_drop = best.speed_drop().unwrap();
+    limit.start_from(limit.point_from_run(&best));
+    let options = motodyn_optimal::Options {
+        extra: vec![
+            (
+                "mu_strategy".into(),
+                motodyn_optimal::OptionValue::Str("adaptive".into()),
+            ),
+            (
+                "limited_memory_max_history".into(),
+                motodyn_optimal::OptionValue::Int(30),
+            ),
+        ],
+        ..Default::default()
+    };
+    let s = limit.solve(&options).unwrap();
+    let mut replay = limit.replay(&s.solution.x);
+    let again = run(&scenario, ModelKind::S3, &mut replay).unwrap();
+    let replay_drop = again.speed_drop().unwrap();
+    eprintln!(
+        "cap {cap} N m: drop {cap_drop:.4}; limit {:.4} (relaxed {:.4}, restricted {}), {} it, {:.1} s, KKT {:.1e}, violation {:.1e}; replay {replay_drop:.5}, clamps {:?}",
+        s.speed_drop,
+        s.relaxed_speed_drop,
+        s.restricted,
+        s.iterations,
+        s.solve_s,
+        s.solution.kkt_residual,
+        s.solution.max_violation,
+        again.clamps
+    );
+    assert!(s.solution.max_violation < 1e-6 && s.solution.kkt_residual < 1e-4);
+    assert!(s.relaxed_speed_drop >= s.speed_drop - 1e-6);
+    assert!(
+        s.speed_drop >= cap_drop - 1e-3,
+        "{} < {cap_drop}",
+        s.speed_drop
+    );
+    assert!(
+        holds(&again),
+        "{:?} {}",
+        again.fall_time,
+        again.max_roll_deviation
+    );
+    assert!(
+        (replay_drop - s.speed_drop).abs() < 1e-3,
+        "{replay_drop} against {}",
+        s.speed_drop
+    );
+}

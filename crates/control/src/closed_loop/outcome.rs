@@ -134,6 +134,16 @@ impl ClosedLoopRun {
             .map(|s| s.t)
     }
 
+    /// The speed the braking took off (m/s): the forward speed `x1` at the start
+    /// of braking (the last sample before the demand first becomes nonzero)
+    /// minus at the run's last sample (its end, or the fall). `None` without
+    /// braking.
+    pub fn speed_drop(&self) -> Option<f64> {
+        let i = self.samples.iter().position(|s| s.trw_demand < 0.0)?;
+        let start = &self.samples[i.saturating_sub(1)];
+        Some(start.x[X1] - self.samples.last()?.x[X1])
+    }
+
     /// It fell before the rider started braking (or without any braking).
     pub fn fell_before_braking(&self) -> bool {
         match (self.fall_time, self.brake_onset()) {
