@@ -22,7 +22,9 @@ if ! pkg-config --exists ipopt 2>/dev/null; then
 fi
 # (It also builds what the FMU tests, python/tests/test_fmu.py, run:
 # target/release/motodyn and the FMU binary, target/release/deps/libmotodyn_fmu.so.)
-cargo test --workspace --release --features motodyn-optimal/ipopt
+# The solver's tests must run here: a build without IPOPT fails them.
+export MOTODYN_REQUIRE_IPOPT=1
+cargo test --workspace --release
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi

@@ -64,6 +64,17 @@ pub enum Error {
         /// The log.
         path: String,
     },
+    /// The optimal-control limit of a case could not be found: no steady turn,
+    /// nothing to brake, no solver, or no start solved (the solver's status).
+    #[error("the limit of {case}: {message}")]
+    Limit {
+        /// The scenario (and plant) it was posed for.
+        case: String,
+        /// The solver's status where a solve ended without a solution.
+        status: Option<String>,
+        /// What went wrong.
+        message: String,
+    },
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {

@@ -27,6 +27,7 @@ pub mod fmu;
 pub mod lowside;
 pub mod modes;
 pub mod mpc;
+pub mod optimal;
 pub mod record;
 pub mod report;
 pub mod results;

@@ -134,6 +134,32 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The physical limit of a scenario on one plant by optimal control
+    /// (docs/OPTIMAL.md): the most speed any controller with the loop's
+    /// authority could take off without a fall, solved from the best constant
+    /// cap's run and the MPC's; summary.json (the limit, its solver's figures,
+    /// every start), a CSV and figures of the limit's run beside the best cap's
+    /// and the MPC's, report.html. Needs IPOPT (coinor-libipopt-dev).
+    Optimal {
+        /// Scenario file (TOML); the shipped reference lowside if absent.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Controller settings of the MPC beside it (TOML); scenarios/mpc.toml's if absent.
+        #[arg(long)]
+        controller: Option<PathBuf>,
+        /// Plant model: s3 or s.
+        #[arg(long, default_value = "s3")]
+        plant: String,
+        /// Runge-Kutta steps per control period in the transcription.
+        #[arg(long, default_value_t = motodyn_optimal::limit::LimitSettings::default().substeps)]
+        substeps: usize,
+        /// IPOPT's iteration limit per solve.
+        #[arg(long, default_value_t = 3000)]
+        max_iter: usize,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// An envelope campaign: the cases of a campaign file (TOML) x plants x
     /// controllers in parallel; results.jsonl as it goes, then results.csv,
     /// summary.json, summary.txt and maps.
@@ -532,6 +558,55 @@ fn run(cli: Cli) -> Result<()> {
             let entries = mpc::study(&scn, kind, &settings, &caps)?;
             let files = mpc::write_outputs(&scn, Some(&settings), &entries, &out)?;
             println!("\n{}", mpc::table(&entries));
+            println!("wrote {} files into {}", files.len(), out.display());
+            Ok(())
+        }
+        Command::Optimal {
+            scenario,
+            controller,
+            plant,
+            substeps,
+            max_iter,
+            out,
+        } => {
+            writable_dir(&out)?;
+            let scn = match &scenario {
+                Some(f) => Scenario::load(f)?,
+                None => Scenario::reference(),
+            };
+            let settings = match &controller {
+                Some(f) => motodyn_control::settings::MpcSettings::load(f)?,
+                None => motodyn_control::settings::MpcSettings::default(),
+            };
+            let kind: ModelKind = plant.parse()?;
+            if !matches!(kind, ModelKind::S3 | ModelKind::S) {
+                bail!("--plant must be s3 or s, got `{plant}`");
+            }
+            if substeps == 0 {
+                bail!("--substeps must be at least 1");
+            }
+            let opts = motodyn::optimal::OptimalOptions {
+                substeps,
+                max_iter,
+                ..Default::default()
+            };
+            println!("{}: the limit on plant {plant}", scn.name);
+            let (limit, entries) = motodyn::optimal::study(&scn, kind, &settings, &opts)?;
+            let files =
+                mpc::write_outputs_with_limit(&scn, Some(&settings), &entries, &out, Some(&limit))?;
+            println!("\n{}", mpc::table(&entries));
+            println!(
+                "limit: speed drop {:.4} m/s (bound {:.4}; replayed {}), {} from the {} run, {} iterations, {:.1} s",
+                limit.speed_drop_mps,
+                limit.relaxed_speed_drop_mps,
+                limit
+                    .replay_speed_drop_mps
+                    .map_or("-".into(), |v| format!("{v:.4}")),
+                limit.status,
+                limit.start,
+                limit.iterations,
+                limit.solve_s
+            );
             println!("wrote {} files into {}", files.len(), out.display());
             Ok(())
         }

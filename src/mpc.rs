@@ -624,6 +624,7 @@ pub fn label(s: &RunSummary) -> String {
         ("fixed_cap", _, Some(c)) => format!("fixed cap {c:.0} N m"),
         ("mpc", Some(p), _) => format!("MPC ({p} prediction)"),
         ("lqr", Some(p), _) => format!("LQR ({p} model)"),
+        ("limit", _, _) => "limit (optimal control, full knowledge)".into(),
         (c, _, _) => c.to_string(),
     }
 }
@@ -741,6 +742,9 @@ pub fn report(dir: &Path, run: &RunRecord, file: StudyFile) -> (Page, Vec<String
     p.heading("Results");
     p.paragraph("Brake ratio: the applied over the demanded brake impulse, 5-6.5 s. Step times are this run's own.");
     p.table(&TABLE_HEADER, &table_rows(runs));
+    if let Some(l) = &file.limit {
+        crate::optimal::report_section(&mut p, l);
+    }
     p.heading("Figures");
     let missing = crate::record::figures(&mut p, dir, &run.figures, |_| true);
     let solver: Vec<Vec<String>> = runs
@@ -790,6 +794,9 @@ pub struct StudyFile {
     pub description: String,
     /// One entry per run.
     pub runs: Vec<RunSummary>,
+    /// The optimal-control limit (`motodyn optimal`), if the study has one.
+    #[serde(default)]
+    pub limit: Option<crate::optimal::LimitSummary>,
 }
 
 /// The caption of one of the study's figures, from its file stem.
@@ -806,6 +813,8 @@ struct SummaryFile<'a> {
     description: &'a str,
     controller_settings: Option<&'a MpcSettings>,
     runs: Vec<&'a RunSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    limit: Option<&'a crate::optimal::LimitSummary>,
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
@@ -880,6 +889,21 @@ pub fn write_outputs(
     entries: &[Entry],
     dir: &Path,
 ) -> Result<Vec<PathBuf>> {
+    write_outputs_with_limit(scenario, settings, entries, dir, None)
+}
+
+/// [`write_outputs`] with the optimal-control limit's figures in `summary.json`
+/// (`limit`) and the report (`motodyn optimal`).
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write_outputs_with_limit(
+    scenario: &Scenario,
+    settings: Option<&MpcSettings>,
+    entries: &[Entry],
+    dir: &Path,
+    limit: Option<&crate::optimal::LimitSummary>,
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let mut written = Vec::new();
     let p = dir.join("summary.txt");
@@ -938,6 +962,7 @@ pub fn write_outputs(
             description: &scenario.description,
             controller_settings: settings,
             runs: entries.iter().map(|e| &e.summary).collect(),
+            limit,
         },
     )?;
     written.push(p);

@@ -12,5 +12,6 @@ mod docs_tables;
 mod faults;
 mod fuzz_inputs;
 mod lowside;
+mod optimal;
 mod report;
 mod tutorial;

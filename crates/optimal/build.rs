@@ -1,4 +1,9 @@
-//! With the `ipopt` feature: find the system's IPOPT and link it dynamically.
+//! Find the system's IPOPT and link it dynamically; the cfg `motodyn_ipopt` then
+//! turns the binding on. Where it is not found the crate builds without it (a
+//! solve says what to install), unless the `ipopt` feature asks for it: then the
+//! build stops and says what to install. (The solver comes with the library, not
+//! with a feature, so that every build on a machine resolves the same features:
+//! the test command, `cargo build`, the Python wheel.)
 //!
 //! 1. `pkg-config ipopt` (the -dev package): its version and its `-L` paths. Only
 //!    `-lipopt` is linked, dynamically: its DT_NEEDED entries bring MUMPS, BLAS and
@@ -28,12 +33,25 @@ fn major_minor(version: &str) -> Option<(u32, u32)> {
 
 fn main() {
     println!("cargo:rustc-check-cfg=cfg(ipopt_c_bool)");
+    println!("cargo:rustc-check-cfg=cfg(motodyn_ipopt)");
     println!("cargo:rerun-if-env-changed=MOTODYN_IPOPT_LIB_DIR");
     println!("cargo:rerun-if-env-changed=MOTODYN_IPOPT_VERSION");
     println!("cargo:rerun-if-env-changed=PKG_CONFIG_PATH");
-    if std::env::var_os("CARGO_FEATURE_IPOPT").is_none() {
-        return;
+    // An IPOPT installed later is found: the build script runs again when the
+    // directories its files go to change.
+    for dir in [
+        "/usr/lib/pkgconfig",
+        "/usr/lib/x86_64-linux-gnu/pkgconfig",
+        "/usr/lib/aarch64-linux-gnu/pkgconfig",
+        "/usr/local/lib/pkgconfig",
+        "/usr/share/pkgconfig",
+    ] {
+        if Path::new(dir).is_dir() {
+            println!("cargo:rerun-if-changed={dir}");
+        }
     }
+    println!("cargo:rerun-if-changed=build.rs");
+    let required = std::env::var_os("CARGO_FEATURE_IPOPT").is_some();
     let version;
     if let Ok(dir) = std::env::var("MOTODYN_IPOPT_LIB_DIR") {
         version = std::env::var("MOTODYN_IPOPT_VERSION").unwrap_or_else(|_| "3.14".into());
@@ -66,12 +84,21 @@ fn main() {
                     .map(|d| (*d, *name, *v))
             });
         let Some((dir, name, v)) = found else {
+            if !required {
+                println!(
+                    "cargo:warning=IPOPT not found: motodyn's optimal control (the limit) is \
+                     off in this build. Install it (Debian/Ubuntu: `sudo apt-get install \
+                     coinor-libipopt-dev`) and build again."
+                );
+                return;
+            }
             eprintln!(
                 "motodyn-optimal: the `ipopt` feature needs the IPOPT library, and neither \
                  `pkg-config ipopt` nor libipopt.so.3 / libipopt.so.1 in {dirs:?} finds it.\n\
                  Install it (Debian/Ubuntu: `sudo apt-get install coinor-libipopt-dev`; the \
                  runtime alone is `coinor-libipopt1v5`), or set MOTODYN_IPOPT_LIB_DIR (and \
-                 MOTODYN_IPOPT_VERSION), or build without `--features ipopt`."
+                 MOTODYN_IPOPT_VERSION), or build without the feature `ipopt` (which \
+                 requires it)."
             );
             std::process::exit(1);
         };
@@ -87,4 +114,5 @@ fn main() {
         println!("cargo:rustc-cfg=ipopt_c_bool");
     }
     println!("cargo:rustc-env=MOTODYN_IPOPT_VERSION={version}");
+    println!("cargo:rustc-cfg=motodyn_ipopt");
 }

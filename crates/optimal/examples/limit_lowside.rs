@@ -1,7 +1,7 @@
 //! The limit of the reference lowside on S3, from the best fixed cap's run
 //! (an experiment: sizes, iterations, time, the replay).
 //!
-//! cargo run --release -p motodyn-optimal --features ipopt --example limit_lowside -- [t_end] [substeps] [max_iter] [name=value ...]
+//! cargo run --release -p motodyn-optimal --example limit_lowside -- [t_end] [substeps] [max_iter] [name=value ...]
 //! (the trailing pairs are IPOPT options: numbers, integers with an `i` suffix, or strings)
 
 use motodyn_control::{FixedCap, run};

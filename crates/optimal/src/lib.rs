@@ -2,10 +2,11 @@
 //! solver, IPOPT (Wächter and Biegler, Math. Programming 106, 2006), the field's
 //! default for direct transcriptions of optimal control problems.
 //!
-//! IPOPT is a system library, linked through its C interface when the crate is
-//! built with the `ipopt` feature (Debian/Ubuntu: `apt-get install
-//! coinor-libipopt-dev`; see build.rs). Without the feature everything builds and
-//! [`solve`] returns [`OptimalError::NoSolver`], which says how to get it.
+//! IPOPT is a system library, linked through its C interface wherever the build
+//! finds it (`pkg-config ipopt`; Debian/Ubuntu: `apt-get install
+//! coinor-libipopt-dev`; see build.rs). Without it everything builds and
+//! [`solve`] returns [`OptimalError::NoSolver`], which says how to get it; the
+//! `ipopt` feature makes the library required.
 //!
 //! ```no_run
 //! # use motodyn_optimal::{Nlp, Eval, Options, solve};
@@ -39,7 +40,7 @@
 //! assert!((s.x[0] - 0.0).abs() < 1e-6 && (s.x[1] - 1.0).abs() < 1e-6);
 //! ```
 
-#[cfg(feature = "ipopt")]
+#[cfg(motodyn_ipopt)]
 mod ipopt;
 pub mod limit;
 pub mod nlp;
@@ -52,7 +53,8 @@ pub enum OptimalError {
     /// Built without a solver.
     #[error(
         "motodyn was built without its NLP solver: install IPOPT (Debian/Ubuntu: \
-         `sudo apt-get install coinor-libipopt-dev`) and build with `--features ipopt`"
+         `sudo apt-get install coinor-libipopt-dev`) and build again: it is linked \
+         wherever `pkg-config ipopt` finds it"
     )]
     NoSolver,
     /// The problem's data are wrong (sizes, bounds, sparsity, a NaN).
@@ -77,7 +79,7 @@ pub enum OptimalError {
 }
 
 /// Checks what the solver would otherwise take silently: NaN, crossed bounds.
-#[cfg_attr(not(feature = "ipopt"), allow(dead_code))]
+#[cfg_attr(not(motodyn_ipopt), allow(dead_code))]
 pub(crate) fn check_problem(
     x_l: &[f64],
     x_u: &[f64],
@@ -112,7 +114,7 @@ pub fn solver_version() -> Option<&'static str> {
 /// [`OptimalError::NotSolved`] with its last iterate; a panic in a callback is
 /// raised again here, after the solver has been freed.
 pub fn solve<P: Nlp>(problem: &mut P, options: &Options) -> Result<Solution, OptimalError> {
-    #[cfg(feature = "ipopt")]
+    #[cfg(motodyn_ipopt)]
     {
         let s = ipopt::solve(problem, options)?;
         if s.status.solved() {
@@ -121,7 +123,7 @@ pub fn solve<P: Nlp>(problem: &mut P, options: &Options) -> Result<Solution, Opt
             Err(OptimalError::NotSolved(Box::new(s)))
         }
     }
-    #[cfg(not(feature = "ipopt"))]
+    #[cfg(not(motodyn_ipopt))]
     {
         let _ = (problem, options);
         Err(OptimalError::NoSolver)

@@ -62,6 +62,12 @@ pub struct LimitSettings {
     /// a band's edge, and the loop's run of its controls (another integrator)
     /// must not cross it. 1e-3 rad (0.06 deg).
     pub band_margin: f64,
+    /// The largest sideslip of the rear frame (rad): `|y1| <= tan(max_sideslip)
+    /// x1(t_0)` at every node, 5 deg. The loop's verdict judges the roll alone;
+    /// without this the optimum turns the bike across its path, the roll held,
+    /// and slides it sideways (a forward speed of 1 m/s and a lateral one of 29
+    /// on the reference, S3): a crash to any rider.
+    pub max_sideslip: f64,
 }
 
 impl Default for LimitSettings {
@@ -72,6 +78,7 @@ impl Default for LimitSettings {
             final_band: 5f64.to_radians(),
             min_rear_spin: 0.0,
             band_margin: 1e-3,
+            max_sideslip: 5f64.to_radians(),
         }
     }
 }
@@ -115,6 +122,7 @@ pub struct Limit<B> {
     /// The state at the first node (the turn, ridden without braking until then).
     pub start: Xa,
     band: f64,
+    delta_max: f64,
     tau_max: f64,
     tau_step: f64,
     start_point: Vec<f64>,
@@ -165,6 +173,7 @@ impl<B: Bike + Sync> Limit<B> {
             model,
             brake,
             band: scenario.run.max_roll_deviation,
+            delta_max: scenario.steering_lock.angle + 0.1,
             tau_max: act.tau_add_max,
             tau_step: act.tau_add_rate_max * period,
             trim,
@@ -474,6 +483,20 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
             l[k * BLOCK + PHI] = (phi_t - band) / STATE_SCALE[PHI];
             u[k * BLOCK + PHI] = (phi_t + band) / STATE_SCALE[PHI];
             l[k * BLOCK + THRD] = self.settings.min_rear_spin / STATE_SCALE[THRD];
+            // Bounds a real run never meets, to keep the iterates physical (an
+            // iterate far off can otherwise reach states where the model has no
+            // meaning and its evaluation fails): the front wheel spins forward,
+            // the speed stays between 1 m/s and 1 m/s above the start's, the
+            // steering within 0.1 rad past the lock (where its spring of
+            // thousands of N m/rad pushes back).
+            l[k * BLOCK + THFD] = 0.0;
+            l[k * BLOCK + X1] = 1.0 / STATE_SCALE[X1];
+            u[k * BLOCK + X1] = (self.start[X1] + 1.0) / STATE_SCALE[X1];
+            let slide = self.settings.max_sideslip.tan() * self.start[X1];
+            l[k * BLOCK + Y1] = -slide / STATE_SCALE[Y1];
+            u[k * BLOCK + Y1] = slide / STATE_SCALE[Y1];
+            l[k * BLOCK + DELTA] = -self.delta_max / STATE_SCALE[DELTA];
+            u[k * BLOCK + DELTA] = self.delta_max / STATE_SCALE[DELTA];
         }
         for k in 0..n {
             let (lo, hi) = self.brake_bounds(k);

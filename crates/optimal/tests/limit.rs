@@ -160,7 +160,7 @@ fn holds(r: &motodyn_control::ClosedLoopRun) -> bool {
 /// periods) solved from the best cap's run: it takes off at least the cap's
 /// speed (and the rider's where the rider holds), and its controls replayed in
 /// the closed loop hold with the same speed drop to 1e-3 m/s.
-#[cfg(feature = "ipopt")]
+#[cfg(motodyn_ipopt)]
 #[test]
 fn the_limit_of_a_short_lowside_bounds_the_caps_and_rides_in_the_loop() {
     let mut scenario = Scenario::reference();

@@ -5,13 +5,29 @@
 //! run as a point of it). Without the `ipopt` feature: the error that says how to
 //! get the solver.
 
-#[cfg(feature = "ipopt")]
+#[cfg(motodyn_ipopt)]
 mod ipopt;
 mod limit;
-#[cfg(feature = "ipopt")]
+#[cfg(motodyn_ipopt)]
 mod lq;
 
-#[cfg(not(feature = "ipopt"))]
+/// The test command (scripts/test.sh) installs IPOPT and sets
+/// `MOTODYN_REQUIRE_IPOPT`: there the solver's tests must have run.
+#[test]
+fn the_solver_is_linked_where_the_test_command_requires_it() {
+    if std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_some() {
+        assert!(
+            motodyn_optimal::solver_version().is_some(),
+            "MOTODYN_REQUIRE_IPOPT is set but this build has no IPOPT"
+        );
+    }
+    assert_eq!(
+        motodyn_optimal::solver_version().is_some(),
+        cfg!(motodyn_ipopt)
+    );
+}
+
+#[cfg(not(motodyn_ipopt))]
 #[test]
 fn without_the_solver_a_solve_says_how_to_get_it() {
     use motodyn_optimal::*;
@@ -46,7 +62,7 @@ fn without_the_solver_a_solve_says_how_to_get_it() {
     assert!(matches!(e, OptimalError::NoSolver));
     let msg = e.to_string();
     assert!(
-        msg.contains("coinor-libipopt-dev") && msg.contains("--features ipopt"),
+        msg.contains("coinor-libipopt-dev") && msg.contains("pkg-config ipopt"),
         "{msg}"
     );
     assert!(solver_version().is_none());

@@ -1,0 +1,362 @@
+//! `motodyn optimal`: the physical limit of a scenario on one plant, by optimal
+//! control (`motodyn_optimal::limit`, docs/OPTIMAL.md), beside the best constant
+//! cap in hindsight and the MPC. The limit is solved from each of their runs; the
+//! best solved start wins, and its controls are ridden again in the closed loop
+//! (`Limit::replay`), so that its figures, CSV and table are those of a run like
+//! every controller's.
+
+use crate::error::{Error, Result};
+use crate::mpc::{CapRange, Entry, search_cap_range, summarize};
+use motodyn_control::settings::MpcSettings;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::{Bike, ModelKind, S, S3};
+use motodyn_mpc::builtin::ControllerKind;
+use motodyn_optimal::limit::{Limit, LimitSettings, Replay};
+use motodyn_optimal::{OptimalError, Options};
+use serde::{Deserialize, Serialize};
+
+/// One start of the limit's solve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartReport {
+    /// Whose run it started from: `best_cap` or `mpc`.
+    pub start: String,
+    /// That run's own speed drop (m/s).
+    pub start_speed_drop_mps: Option<f64>,
+    /// IPOPT's status at the end (`SolveSucceeded`, `MaximumIterationsExceeded`, ...).
+    pub status: String,
+    /// The speed drop the solve reached (m/s; null if it failed).
+    pub speed_drop_mps: Option<f64>,
+    /// The relaxed problem's speed drop (m/s): the bound.
+    pub relaxed_speed_drop_mps: Option<f64>,
+    /// Whether the restricted problem was solved too.
+    pub restricted: Option<bool>,
+    /// Iterations of its solves.
+    pub iterations: usize,
+    /// The KKT residual at its end (unscaled).
+    pub kkt_residual: f64,
+    /// The largest constraint violation at its end.
+    pub max_violation: f64,
+    /// Wall time of its solves (s).
+    pub solve_s: f64,
+    /// Why it failed, if it did.
+    pub error: Option<String>,
+}
+
+/// The limit as `summary.json` gives it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LimitSummary {
+    /// Plant ("S3", "S").
+    pub plant: String,
+    /// The limit's speed drop (m/s): the forward speed at the first node (the
+    /// start of braking) minus at the end, as the transcription has it.
+    pub speed_drop_mps: f64,
+    /// The relaxed problem's speed drop (m/s): an upper bound for every
+    /// controller with the loop's authority.
+    pub relaxed_speed_drop_mps: f64,
+    /// The optimal controls ridden in the closed loop: its speed drop (m/s).
+    pub replay_speed_drop_mps: Option<f64>,
+    /// The replay's brake ratio (applied over demanded impulse, 5-6.5 s).
+    pub brake_ratio: Option<f64>,
+    /// The replay held the bike up (no fall, no near fall).
+    pub replay_held: bool,
+    /// The winning start's status.
+    pub status: String,
+    /// Its iterations.
+    pub iterations: usize,
+    /// Its KKT residual (unscaled).
+    pub kkt_residual: f64,
+    /// Its largest constraint violation.
+    pub max_violation: f64,
+    /// Its solve time (s).
+    pub solve_s: f64,
+    /// Which start won (`best_cap` or `mpc`).
+    pub start: String,
+    /// Every start, reported.
+    pub starts: Vec<StartReport>,
+    /// The transcription: periods, Runge-Kutta steps per period, the control
+    /// period (s).
+    pub periods: usize,
+    /// Runge-Kutta steps per period.
+    pub substeps: usize,
+    /// The control period (s).
+    pub period: f64,
+    /// The NLP solver and its version.
+    pub solver: String,
+}
+
+/// The limit's settings on the command line.
+#[derive(Debug, Clone)]
+pub struct OptimalOptions {
+    /// Runge-Kutta steps per control period.
+    pub substeps: usize,
+    /// IPOPT's iteration limit per solve.
+    pub max_iter: usize,
+    /// The best cap's search range (N m).
+    pub caps: CapRange,
+}
+
+impl Default for OptimalOptions {
+    fn default() -> Self {
+        Self {
+            substeps: LimitSettings::default().substeps,
+            max_iter: 3000,
+            caps: CapRange {
+                from: 10.0,
+                to: 500.0,
+                resolution: 1.0,
+            },
+        }
+    }
+}
+
+/// The study: the best cap, the MPC and the limit on `plant`, the limit's
+/// replay first among the entries.
+///
+/// # Errors
+/// A plant other than S or S3; no steady turn; a run that fails; every start of
+/// the limit's solve failing (the error names each start and its status).
+pub fn study(
+    scenario: &Scenario,
+    plant: ModelKind,
+    settings: &MpcSettings,
+    opts: &OptimalOptions,
+) -> Result<(LimitSummary, Vec<Entry>)> {
+    let truth = scenario.load_params()?;
+    let nominal = scenario.nominal_params(&truth)?;
+    let search = search_cap_range(scenario, &truth, plant, &opts.caps)?;
+    let mut entries = Vec::new();
+    if let Some((cap, run)) = search.best {
+        entries.push(Entry {
+            summary: summarize(&run, None, Some(cap)),
+            run,
+        });
+    }
+    let mpc = ControllerKind::Mpc(settings.clone()).run(scenario, &truth, &nominal, plant)?;
+    entries.push(Entry {
+        summary: summarize(
+            &mpc,
+            Some(crate::mpc::model_name(settings.mpc.prediction_model)),
+            None,
+        ),
+        run: mpc,
+    });
+    let limit_settings = LimitSettings {
+        substeps: opts.substeps,
+        ..Default::default()
+    };
+    let (summary, mut replay) = match plant {
+        ModelKind::S3 => solve(scenario, S3::new(truth)?, limit_settings, &entries, opts)?,
+        ModelKind::S => solve(scenario, S::new(truth)?, limit_settings, &entries, opts)?,
+        other => {
+            return Err(Error::Limit {
+                case: scenario.name.clone(),
+                status: None,
+                message: format!(
+                    "the limit is posed on plant s or s3, not {}",
+                    crate::mpc::model_name(other)
+                ),
+            });
+        }
+    };
+    let run = motodyn_control::run(scenario, plant, &mut replay)?;
+    let mut summary = summary;
+    summary.replay_speed_drop_mps = run.speed_drop();
+    summary.replay_held = run.held();
+    summary.brake_ratio =
+        run.brake_impulse_ratio(crate::mpc::BRAKE_WINDOW.0, crate::mpc::BRAKE_WINDOW.1);
+    entries.insert(
+        0,
+        Entry {
+            summary: summarize(&run, None, None),
+            run,
+        },
+    );
+    Ok((summary, entries))
+}
+
+fn solve<B: Bike + Sync>(
+    scenario: &Scenario,
+    bike: B,
+    settings: LimitSettings,
+    entries: &[Entry],
+    opts: &OptimalOptions,
+) -> Result<(LimitSummary, Replay)> {
+    let plant = bike.name().to_string();
+    let case = format!("`{}` on {plant}", scenario.name);
+    let failed = |status: Option<String>, message: String| Error::Limit {
+        case: case.clone(),
+        status,
+        message,
+    };
+    let mut limit =
+        Limit::new(scenario, bike, settings.clone()).map_err(|e| failed(None, e.to_string()))?;
+    let options = Options {
+        tol: 1e-6,
+        constr_viol_tol: 1e-6,
+        max_iter: opts.max_iter,
+        ..Default::default()
+    };
+    let mut starts = Vec::new();
+    let mut best: Option<(usize, motodyn_optimal::limit::LimitSolution)> = None;
+    for e in entries {
+        let name = if e.summary.cap_nm.is_some() {
+            "best_cap".to_string()
+        } else {
+            e.summary.controller.clone()
+        };
+        limit.start_from(limit.point_from_run(&e.run));
+        let report =
+            |status: String, s: Option<&motodyn_optimal::limit::LimitSolution>| StartReport {
+                start: name.clone(),
+                start_speed_drop_mps: e.run.speed_drop(),
+                status,
+                speed_drop_mps: s.map(|s| s.speed_drop),
+                relaxed_speed_drop_mps: s.map(|s| s.relaxed_speed_drop),
+                restricted: s.map(|s| s.restricted),
+                iterations: s.map_or(0, |s| s.iterations),
+                kkt_residual: s.map_or(f64::NAN, |s| s.solution.kkt_residual),
+                max_violation: s.map_or(f64::NAN, |s| s.solution.max_violation),
+                solve_s: s.map_or(0.0, |s| s.solve_s),
+                error: None,
+            };
+        match limit.solve(&options) {
+            Ok(s) => {
+                starts.push(report(s.solution.status.name().to_string(), Some(&s)));
+                if best
+                    .as_ref()
+                    .is_none_or(|(_, b)| s.speed_drop > b.speed_drop)
+                {
+                    best = Some((starts.len() - 1, s));
+                }
+            }
+            Err(OptimalError::NotSolved(s)) => {
+                let mut r = report(s.status.name().to_string(), None);
+                r.iterations = s.iterations;
+                r.kkt_residual = s.kkt_residual;
+                r.max_violation = s.max_violation;
+                r.solve_s = s.solve_s;
+                r.error = Some(OptimalError::NotSolved(s).to_string());
+                starts.push(r);
+            }
+            Err(e) => return Err(failed(None, e.to_string())),
+        }
+    }
+    let Some((won, s)) = best else {
+        let why: Vec<String> = starts
+            .iter()
+            .map(|r| {
+                format!(
+                    "from {}: {}",
+                    r.start,
+                    r.error.as_deref().unwrap_or(&r.status)
+                )
+            })
+            .collect();
+        return Err(failed(
+            starts.last().map(|r| r.status.clone()),
+            format!("no start solved ({})", why.join("; ")),
+        ));
+    };
+    let summary = LimitSummary {
+        plant,
+        speed_drop_mps: s.speed_drop,
+        relaxed_speed_drop_mps: s.relaxed_speed_drop,
+        replay_speed_drop_mps: None,
+        brake_ratio: None,
+        replay_held: false,
+        status: s.solution.status.name().to_string(),
+        iterations: s.iterations,
+        kkt_residual: s.solution.kkt_residual,
+        max_violation: s.solution.max_violation,
+        solve_s: s.solve_s,
+        start: starts[won].start.clone(),
+        starts,
+        periods: limit.intervals(),
+        substeps: settings.substeps,
+        period: settings.period,
+        solver: format!(
+            "IPOPT {}",
+            motodyn_optimal::solver_version().unwrap_or("(none)")
+        ),
+    };
+    Ok((summary, limit.replay(&s.solution.x)))
+}
+
+/// The limit's section of the study's report: what it is, what it reached, and
+/// every start.
+pub fn report_section(p: &mut motodyn_analysis::html::Page, l: &LimitSummary) {
+    p.heading("The limit (optimal control)");
+    p.paragraph(&format!(
+        "The most speed any controller with the loop's authority could take off \
+         without a fall or a near fall: an optimal control problem on the closed \
+         loop's plant ({}; the rider, the steering lock and the wheel-lock guard \
+         inside), the brake command between the rider's demand and zero and the \
+         added steering torque within the actuators' bounds and rate, held over each \
+         {} s period, with full knowledge in advance. Direct multiple shooting \
+         ({} periods, {} Runge-Kutta steps each), solved by {}; its controls ridden \
+         again in the closed loop are the run `limit` of the table and figures. \
+         Speed drop: the forward speed at the start of braking minus at the end.",
+        l.plant, l.period, l.periods, l.substeps, l.solver
+    ));
+    let f = |v: Option<f64>, d: usize| v.map_or("-".into(), |v| format!("{v:.d$}"));
+    p.table(
+        &[
+            "plant",
+            "speed drop [m/s]",
+            "bound (relaxed) [m/s]",
+            "replayed [m/s]",
+            "replay held",
+            "brake ratio",
+            "status",
+            "iterations",
+            "KKT residual",
+            "largest violation",
+            "solve [s]",
+            "start",
+        ],
+        &[vec![
+            l.plant.clone(),
+            format!("{:.4}", l.speed_drop_mps),
+            format!("{:.4}", l.relaxed_speed_drop_mps),
+            f(l.replay_speed_drop_mps, 4),
+            l.replay_held.to_string(),
+            f(l.brake_ratio, 3),
+            l.status.clone(),
+            l.iterations.to_string(),
+            format!("{:.1e}", l.kkt_residual),
+            format!("{:.1e}", l.max_violation),
+            format!("{:.1}", l.solve_s),
+            l.start.clone(),
+        ]],
+    );
+    let rows: Vec<Vec<String>> = l
+        .starts
+        .iter()
+        .map(|s| {
+            vec![
+                s.start.clone(),
+                f(s.start_speed_drop_mps, 4),
+                s.status.clone(),
+                f(s.speed_drop_mps, 4),
+                s.iterations.to_string(),
+                format!("{:.1e}", s.kkt_residual),
+                format!("{:.1e}", s.max_violation),
+                format!("{:.1}", s.solve_s),
+            ]
+        })
+        .collect();
+    p.paragraph("Each start: the run it started from, and where its solve ended.");
+    p.table(
+        &[
+            "start",
+            "its speed drop [m/s]",
+            "status",
+            "speed drop reached [m/s]",
+            "iterations",
+            "KKT residual",
+            "largest violation",
+            "solve [s]",
+        ],
+        &rows,
+    );
+}

@@ -1,0 +1,107 @@
+//! `motodyn optimal` as a user runs it: the limit of a short lowside (the
+//! reference braking cut at 5.3 s) beside the best cap and the MPC.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn tmp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("motodyn-optimal-{tag}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn motodyn(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_motodyn"))
+        .args(args)
+        .output()
+        .expect("run motodyn");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn optimal_writes_the_limit_beside_the_cap_and_the_mpc() {
+    let dir = tmp("short");
+    let text = std::fs::read_to_string("scenarios/lowside.toml")
+        .unwrap()
+        .replace("t_end = 10.0 ", "t_end = 5.3 ");
+    assert!(text.contains("t_end = 5.3"));
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.join("out");
+    let (s, o) = (scenario.to_str().unwrap(), out.to_str().unwrap());
+    let (ok, stdout, err) = motodyn(&["optimal", "--scenario", s, "--plant", "s3", "--out", o]);
+    if motodyn_optimal::solver_version().is_none() {
+        assert!(std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_none());
+        assert!(!ok && err.contains("coinor-libipopt-dev"), "{err}");
+        return;
+    }
+    assert!(ok, "{stdout}\n{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let l = &v["limit"];
+    let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let drop = num(&l["speed_drop_mps"]);
+    assert!(drop > 0.0, "{l}");
+    assert!(num(&l["relaxed_speed_drop_mps"]) >= drop - 1e-6, "{l}");
+    // Replayed in the closed loop: held, the same speed drop to 1e-3 m/s.
+    assert_eq!(l["replay_held"], true, "{l}");
+    assert!(
+        (num(&l["replay_speed_drop_mps"]) - drop).abs() < 1e-3,
+        "{l}"
+    );
+    assert!(
+        num(&l["max_violation"]) < 1e-6 && num(&l["kkt_residual"]).is_finite(),
+        "{l}"
+    );
+    assert!(
+        num(&l["brake_ratio"]) > 0.0 && num(&l["brake_ratio"]) <= 1.0 + 1e-9,
+        "{l}"
+    );
+    // Both starts reported; each reached at least its own run's speed drop.
+    let starts = l["starts"].as_array().unwrap();
+    let names: Vec<&str> = starts
+        .iter()
+        .map(|s| s["start"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["best_cap", "mpc"]);
+    for s in starts {
+        assert!(
+            num(&s["speed_drop_mps"]) >= num(&s["start_speed_drop_mps"]) - 1e-3,
+            "{s}"
+        );
+    }
+    // Every controller's speed drop is at most the limit's.
+    for r in v["runs"].as_array().unwrap() {
+        assert!(num(&r["speed_drop_mps"]) <= drop + 1e-3, "{r}");
+    }
+    assert_eq!(v["runs"][0]["controller"], "limit");
+    for f in [
+        "report.html",
+        "summary.txt",
+        "s3_limit.csv",
+        "s3_brake.png",
+        "s3_roll.svg",
+        "s3_slips.png",
+        "s3_steering.png",
+    ] {
+        assert!(
+            out.join(f).exists(),
+            "{f} missing: {:?}",
+            std::fs::read_dir(&out)
+                .unwrap()
+                .map(|e| e.unwrap().file_name())
+                .collect::<Vec<_>>()
+        );
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("The limit (optimal control)"));
+    // Bad requests: named.
+    let (ok, _, err) = motodyn(&["optimal", "--scenario", s, "--plant", "s2", "--out", o]);
+    assert!(!ok && err.contains("--plant must be s3 or s"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
