@@ -117,6 +117,18 @@ def lowside(
     (per model, arrays by column)."""
     ...
 
+def optimal(
+    scenario: Optional[Union[str, os.PathLike[str]]] = ...,
+    plant: str = ...,
+    settings: Optional[Union[str, os.PathLike[str]]] = ...,
+    substeps: Optional[int] = ...,
+    max_iter: int = ...,
+) -> dict[str, Any]:
+    """The physical limit of a scenario on plant s or s3 by optimal control:
+    `limit` (speed drop, bound, replay, solver figures, starts), `runs` and
+    `series`."""
+    ...
+
 def closed_loop(
     controller: Union[str, tuple[str, float], _Controller],
     plant: str = ...,

@@ -600,6 +600,82 @@ fn lowside<'py>(
     Ok(d)
 }
 
+/// The physical limit of a scenario on one plant, by optimal control
+/// (docs/OPTIMAL.md): the most speed any controller with the loop's authority
+/// could take off without a fall or a near fall, with full knowledge, solved
+/// from the best constant cap's run and the MPC's (`motodyn optimal`).
+///
+/// Args:
+///     scenario: a scenario file (str or path-like); the reference lowside if None.
+///     plant: "s3" or "s".
+///     settings: the MPC's settings file beside it (scenarios/mpc.toml's if None).
+///     substeps: Runge-Kutta steps per control period in the transcription.
+///     max_iter: IPOPT's iteration limit per solve.
+///
+/// Returns:
+///     A dict: `limit` (its speed drop and bound in m/s, the replay's speed
+///     drop, brake ratio and verdict, the solver's status, iterations, KKT
+///     residual, largest violation, time, which start won, and every start),
+///     `runs` (one summary per run: the limit's replay, the best cap, the MPC)
+///     and `series` (per run's controller label, float64 arrays by column).
+///
+/// Raises:
+///     ValueError: a scenario or settings file that cannot be read or is
+///         invalid, a plant other than s or s3, substeps of 0.
+///     RuntimeError: no steady turn, no solver (IPOPT is not installed), no
+///         start solved (the message names the scenario and the solver's status).
+///
+/// Example:
+///
+///     >>> import motodyn
+///     >>> r = motodyn.optimal("short.toml", plant="s3")
+///     >>> r["limit"]["speed_drop_mps"] >= r["runs"][1]["speed_drop_mps"] - 1e-3
+///     True
+#[pyfunction]
+#[pyo3(signature = (scenario=None, plant="s3", settings=None, substeps=None, max_iter=3000))]
+fn optimal<'py>(
+    py: Python<'py>,
+    scenario: Option<PathBuf>,
+    plant: &str,
+    settings: Option<PathBuf>,
+    substeps: Option<usize>,
+    max_iter: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let s = scenario_of(scenario)?;
+    let k = kind(plant)?;
+    if !matches!(k, ModelKind::S3 | ModelKind::S) {
+        return Err(bad(format!("plant must be \"s3\" or \"s\", got {plant:?}")));
+    }
+    let settings = match settings {
+        Some(p) => motodyn_control::settings::MpcSettings::load(p).map_err(bad)?,
+        None => motodyn_control::settings::MpcSettings::default(),
+    };
+    let mut opts = motodyn_core::optimal::OptimalOptions {
+        max_iter,
+        ..Default::default()
+    };
+    if let Some(n) = substeps {
+        if n == 0 {
+            return Err(bad("substeps must be at least 1"));
+        }
+        opts.substeps = n;
+    }
+    let (limit, entries) = py
+        .detach(|| motodyn_core::optimal::study(&s, k, &settings, &opts))
+        .map_err(failed)?;
+    let d = PyDict::new(py);
+    d.set_item("limit", to_py(py, &limit)?)?;
+    let runs: Vec<&motodyn_core::mpc::RunSummary> = entries.iter().map(|e| &e.summary).collect();
+    d.set_item("runs", to_py(py, &runs)?)?;
+    let series = PyDict::new(py);
+    for e in &entries {
+        let t = motodyn_core::mpc::run_table(&e.run);
+        series.set_item(motodyn_core::mpc::label(&e.summary), table_dict(py, &t)?)?;
+    }
+    d.set_item("series", series)?;
+    Ok(d)
+}
+
 /// What the loop tells a Python controller or estimator before a run: plant,
 /// period, the believed trim, the nominal parameters, the scenario, the
 /// actuator limits and the sensors' specifications (None with ideal sensors).
@@ -1266,6 +1342,7 @@ fn motodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(modes, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(lowside, m)?)?;
+    m.add_function(wrap_pyfunction!(optimal, m)?)?;
     m.add_function(wrap_pyfunction!(closed_loop, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_cases, m)?)?;
     m.add_function(wrap_pyfunction!(run_case, m)?)?;

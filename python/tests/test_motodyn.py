@@ -321,3 +321,31 @@ def test_sensors_and_the_filter_reach_python_and_a_python_estimator_works_like_a
         motodyn.closed_loop("rider", scenario=scn, estimator="kalman")
     with pytest.raises(ValueError, match="sensors"):
         motodyn.closed_loop("rider", estimator="ekf")
+
+
+def test_optimal_gives_the_limit_above_the_cap_and_the_mpc_as_the_cli_does(tmp_path):
+    """motodyn.optimal on a short lowside (the reference braking cut at 5.3 s):
+    the limit's speed drop bounds the best cap's and the MPC's, its replay holds
+    with the same speed drop, and the numbers are the CLI's summary.json."""
+    text = (ROOT / "scenarios" / "lowside.toml").read_text().replace("t_end = 10.0 ", "t_end = 5.3 ")
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(text)
+    r = motodyn.optimal(scenario, plant="s3")
+    lim = r["limit"]
+    assert [x["controller"] for x in r["runs"]] == ["limit", "fixed_cap", "mpc"]
+    for run in r["runs"][1:]:
+        assert run["speed_drop_mps"] <= lim["speed_drop_mps"] + 1e-3, run
+    assert lim["replay_held"] and abs(lim["replay_speed_drop_mps"] - lim["speed_drop_mps"]) < 1e-3, lim
+    assert [s["start"] for s in lim["starts"]] == ["best_cap", "mpc"]
+    series = r["series"]["limit (optimal control, full knowledge)"]
+    assert series["t"].shape == series["phi"].shape and series["t"][-1] == pytest.approx(5.3)
+    out = tmp_path / "cli"
+    subprocess.run([cli(), "optimal", "--scenario", str(scenario), "--plant", "s3", "--out", str(out)],
+                   check=True, capture_output=True)
+    file = json.loads((out / "summary.json").read_text())["limit"]
+    for key in ["speed_drop_mps", "relaxed_speed_drop_mps", "replay_speed_drop_mps", "iterations", "status"]:
+        assert file[key] == lim[key], key
+    with pytest.raises(ValueError, match="s3"):
+        motodyn.optimal(scenario, plant="s2")
+    with pytest.raises(ValueError, match="substeps"):
+        motodyn.optimal(scenario, substeps=0)
