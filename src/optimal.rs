@@ -279,7 +279,7 @@ fn solve<B: Bike + Sync>(
             motodyn_optimal::solver_version().unwrap_or("(none)")
         ),
     };
-    Ok((summary, limit.replay(&s.solution.x)))
+    Ok((summary, limit.tracking_replay(&s.solution.x)))
 }
 
 /// The limit's section of the study's report: what it is, what it reached, and

@@ -93,28 +93,13 @@ impl Tyre {
     /// argument grows with `l` for `E < 1`); `None` when the formula has no
     /// interior peak (`C <= 1`, `E >= 1`, `B <= 0`).
     pub fn peak_slip_x(&self) -> Option<f64> {
-        let (b, c, e) = (self.bx, self.cx, self.ex);
-        if !(c > 1.0 && e < 1.0 && b > 0.0) {
-            return None;
-        }
-        let target = (std::f64::consts::FRAC_PI_2 / c).tan();
-        let g = |l: f64| b * l - e * (b * l - (b * l).atan()) - target;
-        let (mut lo, mut hi) = (0.0, 1.0);
-        while g(hi) < 0.0 {
-            hi *= 2.0;
-            if hi > 1e6 {
-                return None;
-            }
-        }
-        for _ in 0..100 {
-            let mid = 0.5 * (lo + hi);
-            if g(mid) < 0.0 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        Some(0.5 * (lo + hi))
+        magic_peak(self.bx, self.cx, self.ex)
+    }
+
+    /// The equivalent slip angle (rad) at which the pure lateral force peaks, as
+    /// [`Tyre::peak_slip_x`] with the lateral coefficients.
+    pub fn peak_slip_y(&self) -> Option<f64> {
+        magic_peak(self.by, self.cy, self.ey)
     }
 
     /// Peak longitudinal force |Z| Dx (N).
@@ -224,4 +209,52 @@ impl<T: Scalar> Slips<T> {
 pub fn magic<T: Scalar>(s: T, b: f64, c: f64, d: f64, e: f64) -> T {
     let bs = s * b;
     ((bs - (bs - bs.atan()) * e).atan() * c).sin() * d
+}
+
+/// Where `C atan(B s - E (B s - atan(B s)))` reaches `pi/2`: the slip of the
+/// magic formula's peak, by bisection; `None` without an interior peak.
+fn magic_peak(b: f64, c: f64, e: f64) -> Option<f64> {
+    if !(c > 1.0 && e < 1.0 && b > 0.0) {
+        return None;
+    }
+    let target = (std::f64::consts::FRAC_PI_2 / c).tan();
+    let g = |l: f64| b * l - e * (b * l - (b * l).atan()) - target;
+    let (mut lo, mut hi) = (0.0, 1.0);
+    while g(hi) < 0.0 {
+        hi *= 2.0;
+        if hi > 1e6 {
+            return None;
+        }
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The peaks found by bisection are the magic formula's maxima: the force
+    /// there is `D |Z|`, and a little either side it is less.
+    #[test]
+    fn the_peak_slips_are_where_the_forces_peak() {
+        let p = Params::default();
+        for t in [Tyre::rear(&p), Tyre::front(&p)] {
+            let (sx, sy) = (t.peak_slip_x().unwrap(), t.peak_slip_y().unwrap());
+            assert!(sx > 0.01 && sx < 0.5 && sy > 0.05 && sy < 0.5, "{sx} {sy}");
+            let (fx, fy) = (t.x0(sx), t.y0(sy));
+            assert!((fx - t.peak_x()).abs() < 1e-9 * t.peak_x(), "{fx}");
+            assert!((fy - t.peak_y()).abs() < 1e-9 * t.peak_y(), "{fy}");
+            for d in [-1e-2, 1e-2] {
+                assert!(t.x0(sx + d) < fx && t.y0(sy + d) < fy);
+            }
+        }
+    }
 }

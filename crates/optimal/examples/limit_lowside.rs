@@ -9,7 +9,7 @@ use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
 use motodyn_model::{ModelKind, S3};
 use motodyn_optimal::limit::{Limit, LimitSettings};
-use motodyn_optimal::{Nlp, Options, solve};
+use motodyn_optimal::{Nlp, Options};
 use nalgebra::SVector;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -99,42 +99,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         extra,
     };
     let started = std::time::Instant::now();
-    let result = solve(&mut limit, &options);
+    let result = limit.solve(&options);
     println!("solve: {:.1} s", started.elapsed().as_secs_f64());
-    let s = match result {
-        Ok(s) => s,
-        Err(motodyn_optimal::OptimalError::NotSolved(s)) => {
-            println!("NOT SOLVED: {}", s.status.name());
-            *s
-        }
+    let l = match result {
+        Ok(l) => l,
         Err(e) => return Err(e.into()),
     };
-    let (xs, _) = limit.trajectory(&s.x);
-    let drop = xs[0][X1] - xs[n][X1];
+    let s = l.solution;
     println!(
-        "relaxed: speed drop {drop:.4} m/s; {} iterations, KKT {:.2e}, violation {:.2e}",
-        s.iterations, s.kkt_residual, s.max_violation
+        "relaxed: speed drop {:.4} m/s; restricted solve: {}; {} periods pass the demand",
+        l.relaxed_speed_drop,
+        l.restricted,
+        limit
+            .brake_sets()
+            .iter()
+            .filter(|b| **b == motodyn_optimal::limit::BrakeSet::Pass)
+            .count()
     );
-    // Restricted to what the loop rides, from the relaxed solution.
-    let w = limit.restrict(&s.x);
-    let passes = limit
-        .brake_sets()
-        .iter()
-        .filter(|b| **b == motodyn_optimal::limit::BrakeSet::Pass)
-        .count();
-    println!("restricted: {passes} periods pass the demand");
-    limit.start_from(w);
-    let started = std::time::Instant::now();
-    let result = solve(&mut limit, &options);
-    println!("restricted solve: {:.1} s", started.elapsed().as_secs_f64());
-    let s = match result {
-        Ok(s) => s,
-        Err(motodyn_optimal::OptimalError::NotSolved(s)) => {
-            println!("NOT SOLVED: {}", s.status.name());
-            *s
-        }
-        Err(e) => return Err(e.into()),
-    };
     let (xs, _) = limit.trajectory(&s.x);
     let drop = xs[0][X1] - xs[n][X1];
     println!(
@@ -144,7 +125,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.kkt_residual,
         s.max_violation
     );
-    let mut replay = limit.replay(&s.x);
+    let open = run(&scenario, ModelKind::S3, &mut limit.replay(&s.x))?;
+    println!(
+        "open-loop replay: fall {:?}, x1 end {:.5} against {:.5}",
+        open.fall_time,
+        open.samples.last().unwrap().x[X1],
+        xs[n][X1]
+    );
+    let mut replay = limit.tracking_replay(&s.x);
     let rr = run(&scenario, ModelKind::S3, &mut replay)?;
     let last = rr.samples.last().unwrap();
     println!(

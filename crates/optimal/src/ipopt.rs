@@ -437,6 +437,25 @@ pub fn solve(problem: &mut dyn Nlp, options: &Options) -> Result<Solution, Optim
             OptionValue::Str("limited-memory".into()),
         ));
     }
+    let warm = problem
+        .initial_multipliers()
+        .filter(|(l, zl, zu)| l.len() == m && zl.len() == n && zu.len() == n);
+    if warm.is_some() {
+        for (name, v) in [
+            ("mu_init", 1e-6),
+            ("warm_start_bound_push", 1e-9),
+            ("warm_start_bound_frac", 1e-9),
+            ("warm_start_slack_bound_push", 1e-9),
+            ("warm_start_slack_bound_frac", 1e-9),
+            ("warm_start_mult_bound_push", 1e-9),
+        ] {
+            all.push((name.into(), OptionValue::Num(v)));
+        }
+        all.push((
+            "warm_start_init_point".into(),
+            OptionValue::Str("yes".into()),
+        ));
+    }
     all.extend(options.extra.iter().cloned());
     for (name, value) in &all {
         set(&handle, name, value)?;
@@ -451,7 +470,8 @@ pub fn solve(problem: &mut dyn Nlp, options: &Options) -> Result<Solution, Optim
         panic: None,
     };
     let (mut g, mut obj) = (vec![0.0; m], f64::NAN);
-    let (mut lambda, mut z_l, mut z_u) = (vec![0.0; m], vec![0.0; n], vec![0.0; n]);
+    let (mut lambda, mut z_l, mut z_u) =
+        warm.unwrap_or_else(|| (vec![0.0; m], vec![0.0; n], vec![0.0; n]));
     // SAFETY: the arrays have lengths n and m; `ctx` outlives the call.
     let code = unsafe {
         IpoptSolve(

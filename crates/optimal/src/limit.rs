@@ -42,6 +42,8 @@ type Jv = SMatrix<f64, NXA, NV>;
 pub const STATE_SCALE: [f64; NXA] = [
     0.1, 0.1, 10.0, 1.0, 1.0, 1.0, 1.0, 100.0, 100.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.1,
 ];
+/// The typical size of the front tyre's equivalent slip angle (rad).
+const ALPHA_SCALE: f64 = 0.1;
 /// Typical sizes of the controls (N m).
 pub const CONTROL_SCALE: [f64; NV] = [100.0, 10.0];
 const BLOCK: usize = NXA + NV;
@@ -123,10 +125,13 @@ pub struct Limit<B> {
     pub start: Xa,
     band: f64,
     delta_max: f64,
+    /// The front tyre's peak-force equivalent slip angle (rad).
+    pub alpha_max: f64,
     tau_max: f64,
     tau_step: f64,
     start_point: Vec<f64>,
     sets: Vec<BrakeSet>,
+    start_multipliers: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     /// The maps of the last point `x` (values and Jacobians), by period.
     cache: Option<(Vec<f64>, Vec<(Xa, Option<(Ja, Jv)>)>)>,
 }
@@ -154,6 +159,11 @@ impl<B: Bike + Sync> Limit<B> {
             scenario.turn.roll,
             &TrimOptions::default(),
         )?;
+        let alpha_max = bike
+            .bike()
+            .front_tyre()
+            .peak_slip_y()
+            .unwrap_or(f64::INFINITY);
         let model = Prediction::new(bike, scenario, trim.reference());
         let brake = scenario.brake_profile();
         let period = settings.period;
@@ -174,6 +184,7 @@ impl<B: Bike + Sync> Limit<B> {
             brake,
             band: scenario.run.max_roll_deviation,
             delta_max: scenario.steering_lock.angle + 0.1,
+            alpha_max,
             tau_max: act.tau_add_max,
             tau_step: act.tau_add_rate_max * period,
             trim,
@@ -182,6 +193,7 @@ impl<B: Bike + Sync> Limit<B> {
             settings,
             start_point: Vec::new(),
             sets: Vec::new(),
+            start_multipliers: None,
             cache: None,
         };
         // Ride the turn to the first node without braking or steering (the loop's
@@ -201,6 +213,14 @@ impl<B: Bike + Sync> Limit<B> {
         let controls = vec![[0.0, 0.0]; me.intervals()];
         me.start_point = me.point_from_controls(&controls);
         Ok(me)
+    }
+
+    /// The front tyre's equivalent slip angle at a node's state (rad) and its
+    /// gradient over the bike's states.
+    pub fn front_slip(&self, xa: &Xa) -> (f64, [f64; NXA]) {
+        let x = SVector::<f64, NX>::from_fn(|i, _| xa[i]);
+        let (v, g) = self.model.slip_gradients(&x);
+        (v[1], g[1])
     }
 
     /// Periods in the problem.
@@ -463,7 +483,7 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
     }
     fn num_constraints(&self) -> usize {
         let n = self.intervals();
-        n * NXA + n.saturating_sub(1)
+        n * NXA + n.saturating_sub(1) + n
     }
     fn bounds(&self, l: &mut [f64], u: &mut [f64]) {
         let n = self.intervals();
@@ -516,11 +536,18 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         let n = self.intervals();
         l[..n * NXA].fill(0.0);
         u[..n * NXA].fill(0.0);
-        l[n * NXA..].fill(-self.tau_step / CONTROL_SCALE[1]);
-        u[n * NXA..].fill(self.tau_step / CONTROL_SCALE[1]);
+        let rate = n * NXA..n * NXA + n.saturating_sub(1);
+        l[rate.clone()].fill(-self.tau_step / CONTROL_SCALE[1]);
+        u[rate].fill(self.tau_step / CONTROL_SCALE[1]);
+        let front = n * NXA + n.saturating_sub(1)..;
+        l[front.clone()].fill(-self.alpha_max / ALPHA_SCALE);
+        u[front].fill(self.alpha_max / ALPHA_SCALE);
     }
     fn initial_point(&self, w: &mut [f64]) {
         w.copy_from_slice(&self.start_point);
+    }
+    fn initial_multipliers(&self) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        self.start_multipliers.clone()
     }
     fn objective(&mut self, w: &[f64], _: bool) -> Eval<f64> {
         let n = self.intervals();
@@ -543,6 +570,14 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         for k in 1..n {
             g[n * NXA + k - 1] = w[k * BLOCK + NXA + 1] - w[(k - 1) * BLOCK + NXA + 1];
         }
+        let off = n * NXA + n.saturating_sub(1);
+        for k in 1..=n {
+            let alpha = self.front_slip(&Self::state_at(w, k)).0;
+            if !alpha.is_finite() {
+                return Err(EvalFailed);
+            }
+            g[off + k - 1] = alpha / ALPHA_SCALE;
+        }
         Ok(())
     }
     fn jacobian_structure(&self) -> Vec<(usize, usize)> {
@@ -558,6 +593,10 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         for k in 1..n {
             s.push((n * NXA + k - 1, k * BLOCK + NXA + 1));
             s.push((n * NXA + k - 1, (k - 1) * BLOCK + NXA + 1));
+        }
+        let off = n * NXA + n.saturating_sub(1);
+        for k in 1..=n {
+            s.extend((0..NX).map(|j| (off + k - 1, k * BLOCK + j)));
         }
         s
     }
@@ -585,14 +624,32 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
             values[p + 1] = -1.0;
             p += 2;
         }
+        for k in 1..=n {
+            let (_, grad) = self.front_slip(&Self::state_at(w, k));
+            for j in 0..NX {
+                if !grad[j].is_finite() {
+                    return Err(EvalFailed);
+                }
+                values[p] = grad[j] * STATE_SCALE[j] / ALPHA_SCALE;
+                p += 1;
+            }
+        }
         Ok(())
     }
 }
 
 /// The controls of a solution as a controller, to ride them in the closed loop:
 /// before the first node the rider's demand passes (there is none); at node `k`
-/// the brake command `c_k` (the demand itself where `c_k` is the period's least
-/// demand, to 1e-4 N m) and `tau_k`.
+/// the brake command `c_k` (the demand itself where the period passes it) and
+/// `tau_k`, plus, with [`Replay::gains`], feedback on the added steering torque
+/// `-K_k (xa - xa_k)` that keeps the loop's run on the solution's nodes.
+///
+/// Why feedback: the loop integrates by DOPRI5 at 1e-9, the transcription by
+/// Runge-Kutta steps; an optimum rides the edges of what holds (the front tyre
+/// at its peak, the roll at its band), where the rider's loop is barely stable,
+/// and over seconds the open-loop controls amplify the integrators' difference
+/// (the reference's 5 s: a fall at 9.04 s). The gains are a time-varying LQR on
+/// the shooting maps' Jacobians along the solution.
 #[derive(Debug, Clone)]
 pub struct Replay {
     /// The first node's time (s).
@@ -605,6 +662,14 @@ pub struct Replay {
     pub lows: Vec<f64>,
     /// The periods where the rider's demand passes.
     pub pass: Vec<bool>,
+    /// The nodes' states (the solution's).
+    pub nodes: Vec<Xa>,
+    /// Feedback gains on the added steering torque per period (N m per unit of
+    /// each state); empty: open loop.
+    pub gains: Vec<[f64; NXA]>,
+    /// The actuator's bound and step per period (N m).
+    pub tau_limits: (f64, f64),
+    last_tau: f64,
 }
 
 impl<B: Bike + Sync> Limit<B> {
@@ -626,13 +691,54 @@ impl<B: Bike + Sync> Limit<B> {
                 BrakeSet::Relaxed => controls[k][0] <= lows[k] + 1e-6 * CONTROL_SCALE[0],
             })
             .collect();
+        let (nodes, _) = self.trajectory(w);
         Replay {
             first: self.times[0],
             period: self.settings.period,
             lows,
             pass,
             controls,
+            nodes,
+            gains: Vec::new(),
+            tau_limits: (self.tau_max, self.tau_step),
+            last_tau: 0.0,
         }
+    }
+
+    /// [`Limit::replay`] with tracking feedback: the gains of a time-varying
+    /// LQR on the added steering torque, the Riccati recursion run backward on
+    /// the shooting maps' Jacobians at the solution, weights the inverse squares
+    /// of the states' and the torque's typical sizes (`STATE_SCALE`, 10 N m).
+    pub fn tracking_replay(&self, w: &[f64]) -> Replay {
+        let mut r = self.replay(w);
+        let n = self.intervals();
+        let q = Ja::from_diagonal(&Xa::from_fn(|i, _| STATE_SCALE[i].powi(-2)));
+        let rw = CONTROL_SCALE[V_TAU].powi(-2);
+        let lin: Vec<(Ja, Jv)> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let (_, a, b) = self.map_with_jacobians(&r.nodes[k], &r.controls[k], self.times[k]);
+                (a, b)
+            })
+            .collect();
+        let mut p = q;
+        let mut gains = vec![[0.0; NXA]; n];
+        for k in (0..n).rev() {
+            let (a, b) = &lin[k];
+            let bt = b.column(V_TAU).into_owned();
+            let pb = p * bt;
+            let s = rw + bt.dot(&pb);
+            let ka = (pb.transpose() * a) / s;
+            gains[k] = std::array::from_fn(|i| ka[i]);
+            let ab = a - bt * ka;
+            let mut next = q + a.transpose() * p * ab;
+            next = (next + next.transpose()) * 0.5;
+            p = next;
+        }
+        if gains.iter().flatten().all(|g| g.is_finite()) {
+            r.gains = gains;
+        }
+        r
     }
 }
 
@@ -650,6 +756,7 @@ impl motodyn_control::Controller for Replay {
         &mut self,
         _: &motodyn_control::LoopContext<'_>,
     ) -> Result<(), motodyn_control::ControllerError> {
+        self.last_tau = 0.0;
         Ok(())
     }
     fn step(
@@ -661,7 +768,22 @@ impl motodyn_control::Controller for Replay {
             return Ok(motodyn_control::Command::PASS);
         }
         let k = k as usize;
-        let [c, tau] = self.controls[k];
+        let [c, mut tau] = self.controls[k];
+        if let Some(g) = self.gains.get(k) {
+            let e = &obs.estimate;
+            let node = &self.nodes[k];
+            let dev: f64 = (0..NXA)
+                .map(|i| {
+                    let xi = if i < NX { e.x[i] } else { e.rider_integrator };
+                    g[i] * (xi - node[i])
+                })
+                .sum();
+            let (max, step) = self.tau_limits;
+            tau = (tau - dev)
+                .clamp(-max, max)
+                .clamp(self.last_tau - step, self.last_tau + step);
+        }
+        self.last_tau = tau;
         let trw = if self.pass[k] { None } else { Some(c) };
         Ok(motodyn_control::Command {
             trw,
@@ -739,9 +861,16 @@ impl<B: Bike + Sync> Limit<B> {
                 });
             }
         }
+        // From the relaxed solution, warm: its multipliers, a small barrier.
         let first = std::mem::replace(&mut self.start_point, moved);
+        self.start_multipliers = Some((
+            relaxed.lambda.clone(),
+            relaxed.z_l.clone(),
+            relaxed.z_u.clone(),
+        ));
         let restricted = crate::solve(self, options);
         self.start_point = first;
+        self.start_multipliers = None;
         let restricted = restricted?;
         Ok(LimitSolution {
             speed_drop: self.speed_drop(&restricted.x),

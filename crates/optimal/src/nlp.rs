@@ -41,6 +41,13 @@ pub trait Nlp {
     fn jacobian_structure(&self) -> Vec<(usize, usize)>;
     /// The Jacobian's values at `x`, in the order of [`Nlp::jacobian_structure`].
     fn jacobian_values(&mut self, x: &[f64], new_x: bool, values: &mut [f64]) -> Eval;
+    /// Multipliers to start from, `(lambda, z_l, z_u)` (lengths `m`, `n`, `n`),
+    /// as a previous solve of a nearby problem left them: the solver then warm
+    /// starts (IPOPT's `warm_start_init_point`, a small barrier parameter).
+    /// `None` (the default): a cold start.
+    fn initial_multipliers(&self) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        None
+    }
     /// The Hessian of the Lagrangian's nonzeros in its lower triangle (row >=
     /// column), or `None` for a quasi-Newton approximation (the default).
     fn hessian_structure(&self) -> Option<Vec<(usize, usize)>> {

@@ -16,6 +16,7 @@ struct Quadratic {
     start: [f64; 2],
     fail_from: f64,
     panic: bool,
+    warm: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
 }
 
 impl Default for Quadratic {
@@ -29,6 +30,7 @@ impl Default for Quadratic {
             start: [0.0; 2],
             fail_from: f64::INFINITY,
             panic: false,
+            warm: None,
         }
     }
 }
@@ -49,6 +51,9 @@ impl Nlp for Quadratic {
     }
     fn initial_point(&self, x: &mut [f64]) {
         x.copy_from_slice(&self.start);
+    }
+    fn initial_multipliers(&self) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+        self.warm.clone()
     }
     fn objective(&mut self, x: &[f64], _: bool) -> Eval<f64> {
         if self.panic {
@@ -172,6 +177,39 @@ impl Nlp for Rosenbrock {
     fn jacobian_values(&mut self, _: &[f64], _: bool, _: &mut [f64]) -> Eval {
         Ok(())
     }
+}
+
+/// A solve started from a solution and its multipliers (a warm start) stays
+/// there in a few iterations; multipliers of the wrong sizes are not used.
+#[test]
+fn a_warm_start_from_a_solution_ends_there_at_once() {
+    let mut p = Quadratic {
+        c: [2.0, -1.0],
+        x_u: [1.0, 1e20],
+        x_l: [-1e20, 0.0],
+        g: (-1e20, 0.5),
+        start: [-3.0, 4.0],
+        ..Default::default()
+    };
+    let cold = solve(&mut p, &Options::default()).unwrap();
+    p.start = [cold.x[0], cold.x[1]];
+    p.warm = Some((cold.lambda.clone(), cold.z_l.clone(), cold.z_u.clone()));
+    let warm = solve(&mut p, &Options::default()).unwrap();
+    assert!(
+        close(warm.x[0], cold.x[0]) && close(warm.x[1], cold.x[1]),
+        "{:?} {:?}",
+        warm.x,
+        cold.x
+    );
+    assert!(
+        warm.iterations <= 3 && warm.iterations < cold.iterations,
+        "warm {} cold {}",
+        warm.iterations,
+        cold.iterations
+    );
+    p.warm = Some((vec![0.0; 5], vec![], vec![]));
+    let ignored = solve(&mut p, &Options::default()).unwrap();
+    assert!(close(ignored.x[0], cold.x[0]));
 }
 
 #[test]

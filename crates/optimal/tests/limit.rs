@@ -59,7 +59,7 @@ fn the_problem_starts_at_the_first_period_of_braking_in_the_turn() {
     assert_eq!(l.brake_bounds(0), (-100.0, 0.0));
     assert_eq!(l.brake_bounds(1), (0.0, 0.0));
     assert_eq!(limit.num_variables(), 500 * 16 + 14);
-    assert_eq!(limit.num_constraints(), 500 * 14 + 499);
+    assert_eq!(limit.num_constraints(), 500 * 14 + 499 + 500);
 }
 
 #[test]
@@ -69,6 +69,26 @@ fn the_shooting_maps_derivatives_are_exact() {
     let controls = cap_controls(&scenario, &limit, 200.0);
     let (states, _) = limit.trajectory(&limit.point_from_controls(&controls));
     let (x, v, t) = (states[60], [-150.0, 4.0], limit.times[60]);
+    // The front tyre's slip angle (a constraint at every node) and its gradient.
+    let (alpha, grad) = limit.front_slip(&x);
+    // (Here, 0.6 s into braking with 200 N m and falling, it is far past the
+    // tyre's peak: -0.88 rad.)
+    assert!(
+        alpha.abs() > limit.alpha_max && alpha.is_finite(),
+        "{alpha}"
+    );
+    for j in 0..13 {
+        let h = 1e-6 * STATE_SCALE[j];
+        let (mut p, mut m) = (x, x);
+        p[j] += h;
+        m[j] -= h;
+        let fd = (limit.front_slip(&p).0 - limit.front_slip(&m).0) / (2.0 * h);
+        assert!(
+            (fd - grad[j]).abs() * STATE_SCALE[j] < 1e-6,
+            "d alpha / d x[{j}]: {} against {fd}",
+            grad[j]
+        );
+    }
     let (end, a, b) = limit.map_with_jacobians(&x, &v, t);
     assert!((end - limit.map(&x, &v, t)).amax() < 1e-12);
     for j in 0..16 {
@@ -191,7 +211,7 @@ fn the_limit_of_a_short_lowside_bounds_the_caps_and_rides_in_the_loop() {
         ..Default::default()
     };
     let s = limit.solve(&options).unwrap();
-    let mut replay = limit.replay(&s.solution.x);
+    let mut replay = limit.tracking_replay(&s.solution.x);
     let again = run(&scenario, ModelKind::S3, &mut replay).unwrap();
     let replay_drop = again.speed_drop().unwrap();
     eprintln!(
