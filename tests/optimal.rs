@@ -103,5 +103,20 @@ fn optimal_writes_the_limit_beside_the_cap_and_the_mpc() {
     // Bad requests: named.
     let (ok, _, err) = motodyn(&["optimal", "--scenario", s, "--plant", "s2", "--out", o]);
     assert!(!ok && err.contains("--plant must be s3 or s"), "{err}");
+    // No steady turn: an error that says so, naming the turn.
+    let steep = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("roll = -0.6981317007977318", "roll = -1.3");
+    let steep_file = dir.join("steep.toml");
+    std::fs::write(&steep_file, steep).unwrap();
+    let out2 = dir.join("out2");
+    let (ok, _, err) = motodyn(&[
+        "optimal",
+        "--scenario",
+        steep_file.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("turn"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

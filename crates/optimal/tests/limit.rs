@@ -176,7 +176,7 @@ fn holds(r: &motodyn_control::ClosedLoopRun) -> bool {
     r.held()
 }
 
-/// The limit of a short lowside (the reference braking cut at 5.6 s: 60
+/// The limit of a short lowside (the reference braking cut at 5.4 s: 40
 /// periods) solved from the best cap's run: it takes off at least the cap's
 /// speed (and the rider's where the rider holds), and its controls replayed in
 /// the closed loop hold with the same speed drop to 1e-3 m/s.
@@ -184,7 +184,7 @@ fn holds(r: &motodyn_control::ClosedLoopRun) -> bool {
 #[test]
 fn the_limit_of_a_short_lowside_bounds_the_caps_and_rides_in_the_loop() {
     let mut scenario = Scenario::reference();
-    scenario.run.t_end = 5.6;
+    scenario.run.t_end = 5.4;
     let plant = S3::new(scenario.load_params().unwrap()).unwrap();
     let mut limit = Limit::new(&scenario, plant, LimitSettings::default()).unwrap();
     let mut best: Option<(f64, motodyn_control::ClosedLoopRun)> = None;
