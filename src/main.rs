@@ -254,6 +254,28 @@ enum IntegratorArg {
     Rk4,
 }
 
+/// A study's scenario (the reference if none), MPC settings (the shipped
+/// defaults if none) and plant (S3 or S).
+fn study_inputs(
+    scenario: Option<&std::path::Path>,
+    controller: Option<&std::path::Path>,
+    plant: &str,
+) -> Result<(Scenario, motodyn_control::settings::MpcSettings, ModelKind)> {
+    let scn = match scenario {
+        Some(f) => Scenario::load(f)?,
+        None => Scenario::reference(),
+    };
+    let settings = match controller {
+        Some(f) => motodyn_control::settings::MpcSettings::load(f)?,
+        None => motodyn_control::settings::MpcSettings::default(),
+    };
+    let kind: ModelKind = plant.parse()?;
+    if !matches!(kind, ModelKind::S3 | ModelKind::S) {
+        bail!("--plant must be s3 or s, got `{plant}`");
+    }
+    Ok((scn, settings, kind))
+}
+
 fn main() {
     if let Err(e) = run(Cli::parse()) {
         // The error and its causes, each once (an error that prints its
@@ -538,18 +560,8 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => {
             writable_dir(&out)?;
-            let scn = match &scenario {
-                Some(f) => Scenario::load(f)?,
-                None => Scenario::reference(),
-            };
-            let settings = match &controller {
-                Some(f) => motodyn_control::settings::MpcSettings::load(f)?,
-                None => motodyn_control::settings::MpcSettings::default(),
-            };
-            let kind: ModelKind = plant.parse()?;
-            if !matches!(kind, ModelKind::S3 | ModelKind::S) {
-                bail!("--plant must be s3 or s, got `{plant}`");
-            }
+            let (scn, settings, kind) =
+                study_inputs(scenario.as_deref(), controller.as_deref(), &plant)?;
             let caps: Vec<f64> = (1..=20).map(|k| 10.0 * k as f64).collect();
             println!(
                 "{}: plant {}, prediction {:?}",
@@ -570,18 +582,8 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => {
             writable_dir(&out)?;
-            let scn = match &scenario {
-                Some(f) => Scenario::load(f)?,
-                None => Scenario::reference(),
-            };
-            let settings = match &controller {
-                Some(f) => motodyn_control::settings::MpcSettings::load(f)?,
-                None => motodyn_control::settings::MpcSettings::default(),
-            };
-            let kind: ModelKind = plant.parse()?;
-            if !matches!(kind, ModelKind::S3 | ModelKind::S) {
-                bail!("--plant must be s3 or s, got `{plant}`");
-            }
+            let (scn, settings, kind) =
+                study_inputs(scenario.as_deref(), controller.as_deref(), &plant)?;
             if substeps == 0 {
                 bail!("--substeps must be at least 1");
             }

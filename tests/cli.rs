@@ -2,7 +2,8 @@
 
 use std::process::Command;
 
-fn motodyn(args: &[&str]) -> (bool, String, String) {
+/// Runs the binary: success, stdout, stderr.
+pub(crate) fn motodyn(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_motodyn"))
         .args(args)
         .output()

@@ -1,26 +1,14 @@
 //! `motodyn optimal` as a user runs it: the limit of a short lowside (the
 //! reference braking cut at 5.3 s) beside the best cap and the MPC.
 
+use crate::cli::motodyn;
 use std::path::PathBuf;
-use std::process::Command;
 
 fn tmp(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("motodyn-optimal-{tag}-{}", std::process::id()));
     std::fs::remove_dir_all(&d).ok();
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn motodyn(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_motodyn"))
-        .args(args)
-        .output()
-        .expect("run motodyn");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]
