@@ -121,15 +121,8 @@ enum Command {
     /// the rider alone, the largest constant brake cap that does not fall, the MPC
     /// (and the MPC with S2 prediction); summary.json, a table, CSVs and plots.
     Mpc {
-        /// Scenario file (TOML); the shipped reference lowside if absent.
-        #[arg(long)]
-        scenario: Option<PathBuf>,
-        /// Controller settings (TOML); the shipped scenarios/mpc.toml if absent.
-        #[arg(long)]
-        controller: Option<PathBuf>,
-        /// Plant model: s3 or s.
-        #[arg(long, default_value = "s3")]
-        plant: String,
+        #[command(flatten)]
+        study: StudyArgs,
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
@@ -141,15 +134,8 @@ enum Command {
     /// every start), a CSV and figures of the limit's run beside the best cap's
     /// and the MPC's, report.html. Needs IPOPT (coinor-libipopt-dev).
     Optimal {
-        /// Scenario file (TOML); the shipped reference lowside if absent.
-        #[arg(long)]
-        scenario: Option<PathBuf>,
-        /// Controller settings of the MPC beside it (TOML); scenarios/mpc.toml's if absent.
-        #[arg(long)]
-        controller: Option<PathBuf>,
-        /// Plant model: s3 or s.
-        #[arg(long, default_value = "s3")]
-        plant: String,
+        #[command(flatten)]
+        study: StudyArgs,
         /// Runge-Kutta steps per control period in the transcription.
         #[arg(long, default_value_t = motodyn_optimal::limit::LimitSettings::default().substeps)]
         substeps: usize,
@@ -233,6 +219,20 @@ enum Command {
     },
 }
 
+/// What a controller study runs on (`mpc`, `optimal`).
+#[derive(clap::Args)]
+struct StudyArgs {
+    /// Scenario file (TOML); the shipped reference lowside if absent.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Controller settings (TOML); the shipped scenarios/mpc.toml if absent.
+    #[arg(long)]
+    controller: Option<PathBuf>,
+    /// Plant model: s3 or s.
+    #[arg(long, default_value = "s3")]
+    plant: String,
+}
+
 #[derive(Subcommand)]
 enum ParamsAction {
     /// Load and validate a parameter file.
@@ -257,15 +257,14 @@ enum IntegratorArg {
 /// A study's scenario (the reference if none), MPC settings (the shipped
 /// defaults if none) and plant (S3 or S).
 fn study_inputs(
-    scenario: Option<&std::path::Path>,
-    controller: Option<&std::path::Path>,
-    plant: &str,
+    args: &StudyArgs,
 ) -> Result<(Scenario, motodyn_control::settings::MpcSettings, ModelKind)> {
-    let scn = match scenario {
+    let plant = &args.plant;
+    let scn = match &args.scenario {
         Some(f) => Scenario::load(f)?,
         None => Scenario::reference(),
     };
-    let settings = match controller {
+    let settings = match &args.controller {
         Some(f) => motodyn_control::settings::MpcSettings::load(f)?,
         None => motodyn_control::settings::MpcSettings::default(),
     };
@@ -553,15 +552,10 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {}", path.display());
             Ok(())
         }
-        Command::Mpc {
-            scenario,
-            controller,
-            plant,
-            out,
-        } => {
+        Command::Mpc { study, out } => {
             writable_dir(&out)?;
-            let (scn, settings, kind) =
-                study_inputs(scenario.as_deref(), controller.as_deref(), &plant)?;
+            let (scn, settings, kind) = study_inputs(&study)?;
+            let plant = &study.plant;
             let caps: Vec<f64> = (1..=20).map(|k| 10.0 * k as f64).collect();
             println!(
                 "{}: plant {}, prediction {:?}",
@@ -574,16 +568,14 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Optimal {
-            scenario,
-            controller,
-            plant,
+            study,
             substeps,
             max_iter,
             out,
         } => {
             writable_dir(&out)?;
-            let (scn, settings, kind) =
-                study_inputs(scenario.as_deref(), controller.as_deref(), &plant)?;
+            let (scn, settings, kind) = study_inputs(&study)?;
+            let plant = &study.plant;
             if substeps == 0 {
                 bail!("--substeps must be at least 1");
             }
