@@ -2,7 +2,8 @@
 //! (an experiment: sizes, iterations, time, the replay).
 //!
 //! cargo run --release -p motodyn-optimal --example limit_lowside -- [t_end] [substeps] [max_iter] [name=value ...]
-//! (the trailing pairs are IPOPT options: numbers, integers with an `i` suffix, or strings)
+//! (the trailing pairs are IPOPT options: numbers, integers with an `i` suffix, or strings;
+//! MOTODYN_LIMIT_PERIOD=0.005 poses the problem on another control grid)
 
 use motodyn_control::{FixedCap, run};
 use motodyn_model::scenario::Scenario;
@@ -20,8 +21,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let substeps = args.get(2).map_or(Ok(10), |s| s.parse())?;
     let params = scenario.load_params()?;
+    // MOTODYN_LIMIT_PERIOD: another control grid for the problem (s), for the
+    // grid check; the replay is then not the loop's (its period is 0.01 s).
+    let period = std::env::var("MOTODYN_LIMIT_PERIOD")
+        .ok()
+        .map(|p| p.parse::<f64>())
+        .transpose()?
+        .unwrap_or(0.01);
     let settings = LimitSettings {
         substeps,
+        period,
         ..Default::default()
     };
     let mut limit = Limit::new(&scenario, S3::new(params)?, settings)?;
