@@ -11,7 +11,6 @@ use motodyn_model::state::*;
 use motodyn_model::{ModelKind, S3};
 use motodyn_optimal::limit::{Limit, LimitSettings};
 use motodyn_optimal::{Nlp, Options};
-use nalgebra::SVector;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -45,44 +44,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut best = None;
     for cap in (10..=500).step_by(10) {
         let r = run(&scenario, ModelKind::S3, &mut FixedCap { cap: cap as f64 })?;
-        let dev = r
-            .samples
-            .iter()
-            .map(|s| (s.x[PHI] - phi_t).abs())
-            .fold(0.0, f64::max);
-        let last = r.samples.last().unwrap();
-        let ok = r.fall_time.is_none()
-            && dev <= scenario.run.max_roll_deviation
-            && (last.x[PHI] - phi_t).abs() <= 5f64.to_radians();
-        if ok {
+        if r.held() {
             best = Some((cap as f64, r));
         }
     }
     let (cap, r) = best.ok_or("no cap holds")?;
-    let x1_b = r.samples.iter().find(|s| s.t >= t0 - 1e-9).unwrap().x[X1];
-    let drop_cap = x1_b - r.samples.last().unwrap().x[X1];
+    let drop_cap = r.speed_drop().ok_or("the cap's run has no braking")?;
     println!("best cap {cap} N m: speed drop {drop_cap:.4} m/s");
     // Warm start from its run.
-    let states: Vec<SVector<f64, 14>> = (0..=n)
-        .map(|k| {
-            let t = limit.times[k];
-            let s = r
-                .samples
-                .iter()
-                .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
-                .unwrap();
-            SVector::<f64, 14>::from_fn(|i, _| if i < NX { s.x[i] } else { s.z })
-        })
-        .collect();
-    let controls: Vec<[f64; 2]> = (0..n)
-        .map(|k| {
-            [
-                scenario.brake_profile().demand(limit.times[k]).max(-cap),
-                0.0,
-            ]
-        })
-        .collect();
-    let w = limit.point(&states, &controls);
+    let w = limit.point_from_run(&r);
     limit.start_from(w);
     let max_iter = args.get(3).map_or(Ok(1000), |s| s.parse())?;
     let extra = args

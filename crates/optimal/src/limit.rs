@@ -658,8 +658,6 @@ pub struct Replay {
     pub period: f64,
     /// `[c_k, tau_k]` per period (N m).
     pub controls: Vec<[f64; 2]>,
-    /// The periods' least demands (N m).
-    pub lows: Vec<f64>,
     /// The periods where the rider's demand passes.
     pub pass: Vec<bool>,
     /// The nodes' states (the solution's).
@@ -695,7 +693,6 @@ impl<B: Bike + Sync> Limit<B> {
         Replay {
             first: self.times[0],
             period: self.settings.period,
-            lows,
             pass,
             controls,
             nodes,
@@ -714,13 +711,21 @@ impl<B: Bike + Sync> Limit<B> {
         let n = self.intervals();
         let q = Ja::from_diagonal(&Xa::from_fn(|i, _| STATE_SCALE[i].powi(-2)));
         let rw = CONTROL_SCALE[V_TAU].powi(-2);
-        let lin: Vec<(Ja, Jv)> = (0..n)
-            .into_par_iter()
-            .map(|k| {
-                let (_, a, b) = self.map_with_jacobians(&r.nodes[k], &r.controls[k], self.times[k]);
-                (a, b)
-            })
-            .collect();
+        // The solve's last Jacobians are those at `w` when it ended there.
+        let cached: Option<Vec<(Ja, Jv)>> = match &self.cache {
+            Some((x, maps)) if x.as_slice() == w => maps.iter().map(|m| m.1).collect(),
+            _ => None,
+        };
+        let lin = cached.unwrap_or_else(|| {
+            (0..n)
+                .into_par_iter()
+                .map(|k| {
+                    let (_, a, b) =
+                        self.map_with_jacobians(&r.nodes[k], &r.controls[k], self.times[k]);
+                    (a, b)
+                })
+                .collect()
+        });
         let mut p = q;
         let mut gains = vec![[0.0; NXA]; n];
         for k in (0..n).rev() {
