@@ -7,9 +7,10 @@
 
 use crate::error::{Error, Result};
 use crate::mpc::{CapRange, Entry, search_cap_range, summarize};
+use motodyn_control::ClosedLoopRun;
 use motodyn_control::settings::MpcSettings;
 use motodyn_model::scenario::Scenario;
-use motodyn_model::{Bike, ModelKind, S, S3};
+use motodyn_model::{Bike, ModelKind, Params, S, S3};
 use motodyn_mpc::builtin::ControllerKind;
 use motodyn_optimal::limit::{Limit, LimitSettings, Replay};
 use motodyn_optimal::{OptimalError, Options};
@@ -69,7 +70,8 @@ pub struct LimitSummary {
     pub max_violation: f64,
     /// Its solve time (s).
     pub solve_s: f64,
-    /// Which start won (`best_cap` or `mpc`).
+    /// Which start won (`best_cap` or `mpc`; in a campaign `best_cap`, or
+    /// `smallest_falling_cap` where no cap holds).
     pub start: String,
     /// Every start, reported.
     pub starts: Vec<StartReport>,
@@ -140,13 +142,87 @@ pub fn study(
         ),
         run: mpc,
     });
+    let starts: Vec<(String, &ClosedLoopRun)> = entries
+        .iter()
+        .map(|e| {
+            let name = if e.summary.cap_nm.is_some() {
+                "best_cap".to_string()
+            } else {
+                e.summary.controller.clone()
+            };
+            (name, &e.run)
+        })
+        .collect();
+    let (summary, run) = limit_on(scenario, &truth, plant, &starts, opts)?;
+    entries.insert(
+        0,
+        Entry {
+            summary: summarize(&run, None, None),
+            run,
+        },
+    );
+    Ok((summary, entries))
+}
+
+/// The limit of one campaign case on `plant` with parameters `truth`, solved
+/// from the best cap's run (of `opts.caps`, searched here; where every cap
+/// falls, the smallest cap's run): its summary and its controls ridden again in
+/// the closed loop. One solve, where `motodyn optimal` makes two (from the best
+/// cap and from the MPC).
+///
+/// # Errors
+/// As [`study`]: a plant other than S or S3, no steady turn, a failed run or
+/// solve.
+pub fn case_limit(
+    scenario: &Scenario,
+    truth: &Params,
+    plant: ModelKind,
+    opts: &OptimalOptions,
+) -> Result<(LimitSummary, ClosedLoopRun)> {
+    let search = search_cap_range(scenario, truth, plant, &opts.caps)?;
+    let start = match (&search.best, &search.smallest_falling) {
+        (Some((_, r)), _) => ("best_cap".to_string(), r),
+        (None, Some((_, r))) => ("smallest_falling_cap".to_string(), r),
+        (None, None) => {
+            return Err(Error::Limit {
+                case: scenario.name.clone(),
+                status: None,
+                message: "no cap of the start's search ran".into(),
+            });
+        }
+    };
+    limit_on(scenario, truth, plant, &[start], opts)
+}
+
+/// The limit on `plant` from each start's run; the best solved start's
+/// controls ridden again in the closed loop (the plant `truth`, told the truth).
+fn limit_on(
+    scenario: &Scenario,
+    truth: &Params,
+    plant: ModelKind,
+    starts: &[(String, &ClosedLoopRun)],
+    opts: &OptimalOptions,
+) -> Result<(LimitSummary, ClosedLoopRun)> {
     let limit_settings = LimitSettings {
         substeps: opts.substeps,
         ..Default::default()
     };
-    let (summary, mut replay) = match plant {
-        ModelKind::S3 => solve(scenario, S3::new(truth)?, limit_settings, &entries, opts)?,
-        ModelKind::S => solve(scenario, S::new(truth)?, limit_settings, &entries, opts)?,
+    let truth = truth.clone();
+    let (mut summary, mut replay) = match plant {
+        ModelKind::S3 => solve(
+            scenario,
+            S3::new(truth.clone())?,
+            limit_settings,
+            starts,
+            opts,
+        )?,
+        ModelKind::S => solve(
+            scenario,
+            S::new(truth.clone())?,
+            limit_settings,
+            starts,
+            opts,
+        )?,
         other => {
             return Err(Error::Limit {
                 case: scenario.name.clone(),
@@ -158,27 +234,26 @@ pub fn study(
             });
         }
     };
-    let run = motodyn_control::run(scenario, plant, &mut replay)?;
-    let mut summary = summary;
+    let run = motodyn_control::closed_loop::run_believing(
+        scenario,
+        &truth,
+        &truth,
+        plant,
+        &mut replay,
+        motodyn_control::estimator::Knowledge::FullState,
+    )?;
     summary.replay_speed_drop_mps = run.speed_drop();
     summary.replay_held = run.held();
     summary.brake_ratio =
         run.brake_impulse_ratio(crate::mpc::BRAKE_WINDOW.0, crate::mpc::BRAKE_WINDOW.1);
-    entries.insert(
-        0,
-        Entry {
-            summary: summarize(&run, None, None),
-            run,
-        },
-    );
-    Ok((summary, entries))
+    Ok((summary, run))
 }
 
 fn solve<B: Bike + Sync>(
     scenario: &Scenario,
     bike: B,
     settings: LimitSettings,
-    entries: &[Entry],
+    starts: &[(String, &ClosedLoopRun)],
     opts: &OptimalOptions,
 ) -> Result<(LimitSummary, Replay)> {
     let plant = bike.name().to_string();
@@ -188,27 +263,25 @@ fn solve<B: Bike + Sync>(
         status,
         message,
     };
-    let mut limit =
-        Limit::new(scenario, bike, settings.clone()).map_err(|e| failed(None, e.to_string()))?;
+    let mut limit = Limit::new(scenario, bike, settings.clone()).map_err(|e| match e {
+        // No steady turn is the case's, as every controller meets it.
+        motodyn_optimal::limit::LimitError::NoTurn(l) => Error::Linearize(l),
+        e => failed(None, e.to_string()),
+    })?;
     let options = Options {
         tol: 1e-6,
         constr_viol_tol: 1e-6,
         max_iter: opts.max_iter,
         ..Default::default()
     };
-    let mut starts = Vec::new();
+    let mut reports = Vec::new();
     let mut best: Option<(usize, motodyn_optimal::limit::LimitSolution)> = None;
-    for e in entries {
-        let name = if e.summary.cap_nm.is_some() {
-            "best_cap".to_string()
-        } else {
-            e.summary.controller.clone()
-        };
-        limit.start_from(limit.point_from_run(&e.run));
+    for (name, start_run) in starts {
+        limit.start_from(limit.point_from_run(start_run));
         let report =
             |status: String, s: Option<&motodyn_optimal::limit::LimitSolution>| StartReport {
                 start: name.clone(),
-                start_speed_drop_mps: e.run.speed_drop(),
+                start_speed_drop_mps: start_run.speed_drop(),
                 status,
                 speed_drop_mps: s.map(|s| s.speed_drop),
                 relaxed_speed_drop_mps: s.map(|s| s.relaxed_speed_drop),
@@ -221,12 +294,12 @@ fn solve<B: Bike + Sync>(
             };
         match limit.solve(&options) {
             Ok(s) => {
-                starts.push(report(s.solution.status.name().to_string(), Some(&s)));
+                reports.push(report(s.solution.status.name().to_string(), Some(&s)));
                 if best
                     .as_ref()
                     .is_none_or(|(_, b)| s.speed_drop > b.speed_drop)
                 {
-                    best = Some((starts.len() - 1, s));
+                    best = Some((reports.len() - 1, s));
                 }
             }
             Err(OptimalError::NotSolved(s)) => {
@@ -236,13 +309,13 @@ fn solve<B: Bike + Sync>(
                 r.max_violation = s.max_violation;
                 r.solve_s = s.solve_s;
                 r.error = Some(OptimalError::NotSolved(s).to_string());
-                starts.push(r);
+                reports.push(r);
             }
             Err(e) => return Err(failed(None, e.to_string())),
         }
     }
     let Some((won, s)) = best else {
-        let why: Vec<String> = starts
+        let why: Vec<String> = reports
             .iter()
             .map(|r| {
                 format!(
@@ -253,7 +326,7 @@ fn solve<B: Bike + Sync>(
             })
             .collect();
         return Err(failed(
-            starts.last().map(|r| r.status.clone()),
+            reports.last().map(|r| r.status.clone()),
             format!("no start solved ({})", why.join("; ")),
         ));
     };
@@ -269,8 +342,8 @@ fn solve<B: Bike + Sync>(
         kkt_residual: s.solution.kkt_residual,
         max_violation: s.solution.max_violation,
         solve_s: s.solve_s,
-        start: starts[won].start.clone(),
-        starts,
+        start: reports[won].start.clone(),
+        starts: reports,
         periods: limit.intervals(),
         substeps: settings.substeps,
         period: settings.period,

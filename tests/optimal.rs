@@ -108,3 +108,150 @@ fn optimal_writes_the_limit_beside_the_cap_and_the_mpc() {
     assert!(!ok && err.contains("turn"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A campaign with the limit: every other row gets its fraction of the limit,
+/// the summary its median, p10 and least, the maps a map of it; a case with no
+/// turn is `no_turn` for the limit as for every controller; bad entries are
+/// named.
+#[test]
+fn a_campaign_with_the_limit_gives_every_controller_its_fraction() {
+    use motodyn::campaign::Campaign;
+    use motodyn::campaign::runner::{Options, Outcome, run};
+    if motodyn_optimal::solver_version().is_none() {
+        assert!(std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_none());
+        return;
+    }
+    let dir = tmp("campaign");
+    let text = std::fs::read_to_string("scenarios/lowside.toml")
+        .unwrap()
+        .replace("t_end = 10.0 ", "t_end = 5.3 ");
+    std::fs::write(dir.join("short.toml"), text).unwrap();
+    let file = r#"
+name = "with-limit"
+scenario = "short.toml"
+plants = ["s3"]
+
+[[controllers]]
+kind = "fixed_cap"
+caps = [70.0]
+
+[[controllers]]
+kind = "best_cap"
+caps = { from = 10.0, to = 500.0, resolution = 1.0 }
+
+[[controllers]]
+kind = "limit"
+
+[[axes]]
+path = "turn.roll"
+values = [-0.6981317007977318, -1.3]
+
+[[axes]]
+path = "road.friction"
+values = [0.9, 1.0]
+
+[design]
+kind = "grid"
+
+[[maps]]
+x = "turn.roll"
+y = "road.friction"
+"#;
+    let c = Campaign::from_toml_str(file, "with-limit.toml", Some(&dir)).unwrap();
+    let out = dir.join("out");
+    let rows = run(
+        &c,
+        &out,
+        Options {
+            threads: Some(2),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 12);
+    for r in &rows {
+        let steep = r.values["turn.roll"] < -1.0;
+        if steep {
+            assert_eq!(r.outcome, Outcome::NoTurn, "{r:?}");
+            assert_eq!(r.fraction_of_limit, None);
+            continue;
+        }
+        let limit = rows
+            .iter()
+            .find(|q| q.case == r.case && q.controller == "limit")
+            .unwrap();
+        assert!(limit.held(), "{limit:?}");
+        let solve = limit
+            .limit
+            .as_ref()
+            .expect("the limit's solve is in its row");
+        assert!(
+            solve.max_violation < 1e-6 && solve.iterations > 0,
+            "{solve:?}"
+        );
+        let l = limit.speed_drop_mps.unwrap();
+        assert!((solve.speed_drop_mps - l).abs() < 1e-3, "{solve:?}");
+        if r.controller == "limit" {
+            assert_eq!(r.fraction_of_limit, None);
+            continue;
+        }
+        let f = r.fraction_of_limit.unwrap();
+        if r.held() {
+            let d = r.speed_drop_mps.unwrap();
+            assert!((f - d / l).abs() < 1e-12 && d <= l + 1e-3, "{r:?} {l}");
+        } else {
+            assert_eq!(f, 0.0);
+        }
+    }
+    let s = motodyn::campaign::report::write_all(&c, &rows, &out).unwrap();
+    for k in &s.controllers {
+        match k.controller.as_str() {
+            "limit" => {
+                let l = k.limit_solves.unwrap();
+                assert_eq!(l.solved, 2);
+                assert!(l.median_solve_s > 0.0 && l.max_solve_s >= l.median_solve_s);
+                assert_eq!(k.fraction_of_limit, None);
+            }
+            _ => {
+                let f = k.fraction_of_limit.unwrap();
+                assert!(f.min <= f.p10 && f.p10 <= f.median && f.median <= 1.0 + 1e-3);
+                assert!(k.above_limit.is_empty(), "{k:?}");
+            }
+        }
+    }
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains(",fraction_of_limit,"));
+    assert!(
+        out.join("maps/s3_best_cap_turn_roll_road_friction_fraction_of_limit.svg")
+            .exists()
+    );
+    assert!(
+        !out.join("maps/s3_limit_turn_roll_road_friction_fraction_of_limit.svg")
+            .exists()
+    );
+    let jsonl = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    assert_eq!(jsonl.matches("\"limit\":{").count(), 2);
+    // Bad entries, named.
+    for (bad, field) in [
+        ("kind = \"limit\"", "plants = [\"s2\"]"),
+        ("kind = \"limit\"\nsubsteps = 0", "substeps"),
+        ("kind = \"limit\"\nmax_iter = 0", "max_iter"),
+        ("kind = \"limit\"\nsubstep = 4", "substep"),
+    ] {
+        let text = if field.starts_with("plants") {
+            file.replace("plants = [\"s3\"]", field)
+        } else {
+            file.replace("kind = \"limit\"", bad)
+        };
+        let e = Campaign::from_toml_str(&text, "bad.toml", Some(&dir))
+            .unwrap_err()
+            .to_string();
+        let want = if field.starts_with("plants") {
+            "controllers[2].kind"
+        } else {
+            field
+        };
+        assert!(e.contains(want), "{bad}: {e}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

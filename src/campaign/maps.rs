@@ -77,6 +77,7 @@ pub(super) fn maps_with_refs(
     };
     let maps = dir.join("maps");
     let grid = matches!(c.file.design, super::Design::Grid {});
+    let limit = super::runner::limit_label(c);
     for m in &c.file.maps {
         for plant in c.file.plants.iter().map(|p| format!("{p:?}")) {
             for (label, _) in &c.controllers {
@@ -111,6 +112,7 @@ pub(super) fn maps_with_refs(
                     };
                     let mut falls = Vec::new();
                     let mut ratios = Vec::new();
+                    let mut fractions = Vec::new();
                     for j in 0..ys.len() {
                         for i in 0..xs.len() {
                             let ok: Vec<&&Row> =
@@ -125,6 +127,11 @@ pub(super) fn maps_with_refs(
                                 .collect();
                             rs.sort_by(f64::total_cmp);
                             ratios.push((!rs.is_empty()).then(|| quantile(&rs, 0.5)));
+                            let mut fs: Vec<f64> = cell_rows(i, j)
+                                .filter_map(|r| r.fraction_of_limit)
+                                .collect();
+                            fs.sort_by(f64::total_cmp);
+                            fractions.push((!fs.is_empty()).then(|| quantile(&fs, 0.5)));
                         }
                     }
                     let show =
@@ -162,12 +169,29 @@ pub(super) fn maps_with_refs(
                         bar_label: "brake ratio".into(),
                         ..base
                     };
+                    let base = ratio.clone();
                     add(
                         &mut written,
                         ratio.write(&maps.join(format!("{stem}_brake_ratio")))?,
                         group("the median brake ratio where it holds (0 to 1)"),
                         label,
                     );
+                    if limit.is_some_and(|l| l != label) {
+                        let of_limit = Heatmap {
+                            title: title("median speed drop over the limit's"),
+                            cells: fractions,
+                            bar_label: "fraction of the limit".into(),
+                            ..base
+                        };
+                        add(
+                            &mut written,
+                            of_limit.write(&maps.join(format!("{stem}_fraction_of_limit")))?,
+                            group(
+                                "the median speed drop as a fraction of the limit's (0 to 1; a fall counts 0)",
+                            ),
+                            label,
+                        );
+                    }
                 } else {
                     let color = |r: &Row| match r.outcome {
                         Outcome::Held => RGBColor(26, 152, 80),

@@ -142,6 +142,27 @@ pub enum ControllerEntry {
         #[serde(default)]
         oracle: bool,
     },
+    /// The physical limit by optimal control (docs/OPTIMAL.md): the most speed
+    /// any controller with the loop's authority could take off without a fall,
+    /// knowing everything in advance, solved per case from the best cap's run
+    /// and ridden again in the closed loop. With it every other row gets
+    /// `fraction_of_limit`. Plants S and S3 only.
+    Limit {
+        /// Runge-Kutta steps per control period (default 10).
+        #[serde(default = "limit_substeps")]
+        substeps: usize,
+        /// IPOPT's iteration limit per solve (default 3000).
+        #[serde(default = "limit_max_iter")]
+        max_iter: usize,
+    },
+}
+
+fn limit_substeps() -> usize {
+    crate::optimal::OptimalOptions::default().substeps
+}
+
+fn limit_max_iter() -> usize {
+    crate::optimal::OptimalOptions::default().max_iter
 }
 
 fn shipped_mpc() -> String {
@@ -233,6 +254,8 @@ pub enum CampaignController {
     Oracle(Box<ControllerKind>),
     /// The best cap in hindsight over these caps.
     BestCap(crate::mpc::Caps),
+    /// The limit by optimal control.
+    Limit(crate::optimal::OptimalOptions),
     /// Any controller: push `(label, CampaignController::Custom(factory))` onto
     /// [`Campaign::controllers`] before running.
     Custom(ControllerFactory),
@@ -244,6 +267,7 @@ impl std::fmt::Debug for CampaignController {
             Self::Builtin(k) => f.debug_tuple("Builtin").field(k).finish(),
             Self::Oracle(k) => f.debug_tuple("Oracle").field(k).finish(),
             Self::BestCap(c) => f.debug_tuple("BestCap").field(c).finish(),
+            Self::Limit(o) => f.debug_tuple("Limit").field(o).finish(),
             Self::Custom(_) => f.write_str("Custom(..)"),
         }
     }
@@ -440,6 +464,44 @@ impl Campaign {
                         i,
                         *oracle,
                         ControllerKind::Lqr(s, sched),
+                    ));
+                }
+                ControllerEntry::Limit { substeps, max_iter } => {
+                    if !(1..=100).contains(substeps) {
+                        return Err(bad(
+                            origin,
+                            format!("{field}.substeps"),
+                            "Runge-Kutta steps per control period: 1 to 100",
+                        ));
+                    }
+                    if *max_iter == 0 {
+                        return Err(bad(
+                            origin,
+                            format!("{field}.max_iter"),
+                            "an iteration limit of at least 1",
+                        ));
+                    }
+                    if let Some(p) = file
+                        .plants
+                        .iter()
+                        .find(|p| !matches!(p, ModelKind::S | ModelKind::S3))
+                    {
+                        return Err(bad(
+                            origin,
+                            format!("{field}.kind"),
+                            format!(
+                                "the limit is posed on plants s and s3, and the campaign lists {}",
+                                crate::mpc::model_name(*p)
+                            ),
+                        ));
+                    }
+                    controllers.push((
+                        "limit".to_string(),
+                        CampaignController::Limit(crate::optimal::OptimalOptions {
+                            substeps: *substeps,
+                            max_iter: *max_iter,
+                            ..Default::default()
+                        }),
                     ));
                 }
             }

@@ -174,6 +174,13 @@ pub struct Row {
     /// braking minus at the end of the run (or the fall).
     #[serde(default)]
     pub speed_drop_mps: Option<f64>,
+    /// Its speed drop over the limit's in the same case and plant, for every
+    /// controller but the limit in a campaign with one: 0 where it fell or
+    /// nearly fell (its braking came with a fall), null where the limit has
+    /// no held run or this row none (no turn, an error). Derived from the rows
+    /// ([`fill_fractions`]), not logged in `results.jsonl`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fraction_of_limit: Option<f64>,
     /// Controller step time, median (ms).
     pub step_median_ms: Option<f64>,
     /// Controller step time, 99th percentile (ms).
@@ -200,6 +207,12 @@ pub struct Row {
     /// sensors and the loop. For the best cap, its chosen run's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub parts: Option<ComputeParts>,
+    /// The limit's solve (the `limit` controller only; in `results.jsonl`):
+    /// the optimal control problem's speed drop, its bound, the solver's
+    /// status, iterations, KKT residual, largest violation and time. The row's
+    /// own figures are those of its controls ridden again in the closed loop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<Box<crate::optimal::LimitSummary>>,
     /// Wall time of the trim and simulation (s), no output writing.
     pub compute_s: f64,
 }
@@ -276,6 +289,26 @@ pub fn cause(e: &ControlError, max_roll_deviation: f64) -> String {
     }
 }
 
+/// A failed row's status and typed cause: a controller's as [`cause`] names it;
+/// the limit's no turn as `no_steady_turn`, its unsolved problem as
+/// `limit_<IPOPT status>` (`limit` where the solver gave none).
+fn failure(e: &Error, max_roll_deviation: f64) -> (Status, String) {
+    use motodyn_linearize::LinearizeError as L;
+    match e {
+        Error::Mpc(c) => (classify(c), cause(c, max_roll_deviation)),
+        Error::Linearize(L::NoSuchTurn { .. } | L::NotConverged { .. }) => {
+            (Status::NoTurn, "no_steady_turn".into())
+        }
+        Error::Limit { status, .. } => (
+            Status::ControllerError,
+            status
+                .as_ref()
+                .map_or_else(|| "limit".into(), |s| format!("limit_{s}")),
+        ),
+        _ => (Status::SimError, "model_error".into()),
+    }
+}
+
 fn classify(e: &ControlError) -> Status {
     match e {
         ControlError::Linearize(
@@ -293,7 +326,7 @@ fn classify(e: &ControlError) -> Status {
 
 fn row_of(
     base: (usize, &BTreeMap<String, f64>, ModelKind, &str, f64),
-    result: std::result::Result<(ClosedLoopRun, Option<f64>, Option<usize>), ControlError>,
+    result: Result<Ran>,
     compute_s: f64,
 ) -> Row {
     let (case, values, plant, label, max_roll_deviation) = base;
@@ -320,6 +353,7 @@ fn row_of(
         peak_abs_sigma_x_rear: None,
         x1_end_mps: None,
         speed_drop_mps: None,
+        fraction_of_limit: None,
         step_median_ms: None,
         step_p99_ms: None,
         step_max_ms: None,
@@ -328,20 +362,28 @@ fn row_of(
         fallbacks: None,
         cap_runs: None,
         parts: None,
+        limit: None,
         compute_s,
     };
     match result {
         Err(e) => {
-            row.status = classify(&e);
+            let (status, why) = failure(&e, max_roll_deviation);
+            row.status = status;
             row.outcome = if row.status == Status::NoTurn {
                 Outcome::NoTurn
             } else {
                 Outcome::Error
             };
-            row.cause = Some(cause(&e, max_roll_deviation));
+            row.cause = Some(why);
             row.error = Some(e.to_string());
         }
-        Ok((run, cap, cap_runs)) => {
+        Ok(Ran {
+            run,
+            cap,
+            cap_runs,
+            limit,
+        }) => {
+            row.limit = limit;
             let s = summarize(&run, None, cap);
             row.cap_nm = cap;
             row.cap_runs = cap_runs;
@@ -378,11 +420,27 @@ fn row_of(
 }
 
 /// Run one controller of the campaign on one plant in one case's scenario.
-fn run_controller(
-    setup: &Setup,
-    plant: ModelKind,
-    controller: &CampaignController,
-) -> std::result::Result<(ClosedLoopRun, Option<f64>, Option<usize>), ControlError> {
+/// A controller's run in a case: the run, the cap (a fixed cap's, or the best
+/// cap found), the best cap's search runs, the limit's solve.
+struct Ran {
+    run: ClosedLoopRun,
+    cap: Option<f64>,
+    cap_runs: Option<usize>,
+    limit: Option<Box<crate::optimal::LimitSummary>>,
+}
+
+impl Ran {
+    fn of(run: ClosedLoopRun, cap: Option<f64>) -> Self {
+        Self {
+            run,
+            cap,
+            cap_runs: None,
+            limit: None,
+        }
+    }
+}
+
+fn run_controller(setup: &Setup, plant: ModelKind, controller: &CampaignController) -> Result<Ran> {
     let (scenario, truth, nominal) = (&setup.scenario, &setup.plant, &setup.nominal);
     match controller {
         CampaignController::Builtin(kind) => {
@@ -391,16 +449,16 @@ fn run_controller(
                 _ => None,
             };
             // With the estimator its settings name (the full state without one).
-            Ok((kind.run(scenario, truth, nominal, plant)?, cap, None))
+            Ok(Ran::of(kind.run(scenario, truth, nominal, plant)?, cap))
         }
         CampaignController::Oracle(kind) => {
             // The plant's own parameters, no [controller] section: it is told
             // the truth.
             let mut omniscient = scenario.clone();
             omniscient.controller = None;
-            Ok((kind.run(&omniscient, truth, truth, plant)?, None, None))
+            Ok(Ran::of(kind.run(&omniscient, truth, truth, plant)?, None))
         }
-        CampaignController::Custom(make) => Ok((
+        CampaignController::Custom(make) => Ok(Ran::of(
             run_believing(
                 scenario,
                 truth,
@@ -410,22 +468,36 @@ fn run_controller(
                 Knowledge::FullState,
             )?,
             None,
-            None,
         )),
+        CampaignController::Limit(opts) => {
+            // Full knowledge in advance: the plant's true parameters.
+            let (summary, run) = crate::optimal::case_limit(scenario, truth, plant, opts)?;
+            Ok(Ran {
+                limit: Some(Box::new(summary)),
+                ..Ran::of(run, None)
+            })
+        }
         CampaignController::BestCap(caps) => {
             // The largest cap that does not fall; if every cap falls, the
             // smallest cap's run. It knows the truth: it is chosen in hindsight.
             let found = caps.search(scenario, truth, plant)?;
             let runs = Some(found.runs);
-            match (found.best, found.smallest_falling) {
-                (Some((c, r)), _) => Ok((r, Some(c), runs)),
-                (None, Some((_, r))) => Ok((r, None, runs)),
-                (None, None) => Err(ControlError::InvalidSetting {
-                    field: "best_cap.caps",
-                    value: f64::NAN,
-                    rule: "list at least one cap",
-                }),
-            }
+            let (run, cap) = match (found.best, found.smallest_falling) {
+                (Some((c, r)), _) => (r, Some(c)),
+                (None, Some((_, r))) => (r, None),
+                (None, None) => {
+                    return Err(ControlError::InvalidSetting {
+                        field: "best_cap.caps",
+                        value: f64::NAN,
+                        rule: "list at least one cap",
+                    }
+                    .into());
+                }
+            };
+            Ok(Ran {
+                cap_runs: runs,
+                ..Ran::of(run, cap)
+            })
         }
     }
 }
@@ -438,10 +510,12 @@ pub fn run_case(c: &Campaign, case: usize) -> Result<Vec<Row>> {
     let units: Vec<(usize, usize)> = (0..c.file.plants.len())
         .flat_map(|p| (0..c.controllers.len()).map(move |k| (p, k)))
         .collect();
-    units
+    let mut rows = units
         .into_iter()
         .map(|(p, k)| run_unit(c, case, p, k))
-        .collect()
+        .collect::<Result<Vec<Row>>>()?;
+    fill_fractions(c, &mut rows);
+    Ok(rows)
 }
 
 fn run_unit(c: &Campaign, case: usize, p: usize, k: usize) -> Result<Row> {
@@ -706,8 +780,10 @@ fn log_row(log: &Mutex<std::fs::File>, jsonl: &Path, row: Row) -> Result<Row> {
 }
 
 /// Put rows in the campaign's order: by case, then plant, then controller as the
-/// file lists them (the order of `results.csv`).
+/// file lists them (the order of `results.csv`), and derive their
+/// `fraction_of_limit` ([`fill_fractions`]).
 pub fn sort_rows(c: &Campaign, rows: &mut [Row]) {
+    fill_fractions(c, rows);
     rows.sort_by_key(|r| {
         let p = c
             .file
@@ -717,6 +793,46 @@ pub fn sort_rows(c: &Campaign, rows: &mut [Row]) {
         let k = c.controllers.iter().position(|(l, _)| *l == r.controller);
         (r.case, p.unwrap_or(usize::MAX), k.unwrap_or(usize::MAX))
     });
+}
+
+/// The campaign's limit controller's label, if it has one.
+pub fn limit_label(c: &Campaign) -> Option<&str> {
+    c.controllers
+        .iter()
+        .find(|(_, k)| matches!(k, CampaignController::Limit(_)))
+        .map(|(l, _)| l.as_str())
+}
+
+/// Set every row's `fraction_of_limit`: its speed drop over the limit's row's
+/// in the same case and plant where the limit's run held with a positive speed
+/// drop; 0 for a row that fell or nearly fell there; null otherwise (no
+/// limit, the limit's row failed, this row has no run).
+pub fn fill_fractions(c: &Campaign, rows: &mut [Row]) {
+    let Some(label) = limit_label(c) else {
+        return;
+    };
+    let limits: BTreeMap<(usize, String), f64> = rows
+        .iter()
+        .filter(|r| r.controller == label && r.held())
+        .filter_map(|r| {
+            r.speed_drop_mps
+                .filter(|d| *d > 0.0)
+                .map(|d| ((r.case, r.plant.clone()), d))
+        })
+        .collect();
+    for r in rows.iter_mut() {
+        r.fraction_of_limit = if r.controller == label {
+            None
+        } else {
+            limits
+                .get(&(r.case, r.plant.clone()))
+                .and_then(|l| match r.outcome {
+                    Outcome::Held => r.speed_drop_mps.map(|d| d / l),
+                    Outcome::Fall | Outcome::NearFall => Some(0.0),
+                    Outcome::NoTurn | Outcome::Error => None,
+                })
+        };
+    }
 }
 
 /// One case of a campaign run with every plant and controller, as the
@@ -733,7 +849,7 @@ pub fn case_entries(c: &Campaign, case: usize) -> Result<(Setup, Vec<crate::mpc:
     let mut entries = Vec::new();
     for &plant in &c.file.plants {
         for (label, ctrl) in &c.controllers {
-            let (run, cap, _) =
+            let Ran { run, cap, .. } =
                 run_controller(&setup, plant, ctrl).map_err(|e| Error::Campaign {
                     path: c.origin.clone(),
                     field: format!("case {case}, {label} on {plant:?}"),

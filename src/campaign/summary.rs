@@ -53,6 +53,19 @@ pub struct ControllerSummary {
     /// took off.
     #[serde(default)]
     pub speed_drop_mps: Option<RatioStats>,
+    /// Its speed drop as a fraction of the limit's, over the cases where the
+    /// limit's run held (a fall or near fall counting 0): null without a
+    /// `limit` controller, and for the limit itself.
+    #[serde(default)]
+    pub fraction_of_limit: Option<RatioStats>,
+    /// Cases where it kept the bike up with a speed drop above the limit's
+    /// by more than 1e-3 m/s (the limit's solve stopped at a local optimum
+    /// there, or the limit's rules are stricter than the loop's).
+    #[serde(default)]
+    pub above_limit: Vec<usize>,
+    /// The limit's solves (the limit only).
+    #[serde(default)]
+    pub limit_solves: Option<LimitSolves>,
     /// Largest peak |phi| over the cases it kept the bike up (deg).
     pub worst_peak_roll_deg: Option<f64>,
     /// Largest per-run step p99 (ms).
@@ -87,6 +100,20 @@ pub struct ControllerSummary {
     /// the reference holds; "cap" there means the reference): null without a
     /// reference, and for the reference itself.
     pub against_reference: Option<AgainstBestCap>,
+}
+
+/// The limit's solves over the campaign.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LimitSolves {
+    /// Cases solved.
+    pub solved: usize,
+    /// Median solve time per case (s): IPOPT's solves, without the start's cap
+    /// search and the replay.
+    pub median_solve_s: f64,
+    /// The longest solve (s).
+    pub max_solve_s: f64,
+    /// Median iterations.
+    pub median_iterations: f64,
 }
 
 /// A QP controller's fallbacks over the campaign.
@@ -230,6 +257,14 @@ fn knew(c: &Campaign) -> Vec<Knew> {
                     },
                 ),
                 C::Custom(_) => ("a user's controller".into(), "as it was written".into()),
+                C::Limit(o) => (
+                    "the plant's true parameters".into(),
+                    format!(
+                        "everything, in advance: optimal control over the run \
+                         (multiple shooting, {} Runge-Kutta steps per period), from the best cap's run",
+                        o.substeps
+                    ),
+                ),
             };
             Knew {
                 controller: label.clone(),
@@ -306,6 +341,8 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
             .any(|l| *l == "best_cap")
             .then(|| get("best_cap"));
         let reference = c.file.reference.as_ref().map(|r| (r.clone(), get(r)));
+        let limit_label = super::runner::limit_label(c);
+        let limit = limit_label.map(get);
         for label in &labels {
             let mine = get(label);
             let (mut outcomes, mut statuses) = (BTreeMap::new(), BTreeMap::new());
@@ -384,6 +421,50 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                         min: d[0],
                     })
                 },
+                fraction_of_limit: {
+                    let mut f: Vec<f64> =
+                        mine.values().filter_map(|r| r.fraction_of_limit).collect();
+                    f.sort_by(f64::total_cmp);
+                    (limit.is_some() && Some(label.as_str()) != limit_label && !f.is_empty()).then(
+                        || RatioStats {
+                            median: quantile(&f, 0.5),
+                            p10: quantile(&f, 0.1),
+                            min: f[0],
+                        },
+                    )
+                },
+                above_limit: match limit {
+                    Some(l) if Some(label.as_str()) != limit_label => held
+                        .iter()
+                        .filter(|r| {
+                            let lim = l
+                                .get(&r.case)
+                                .filter(|q| q.held())
+                                .and_then(|q| q.speed_drop_mps);
+                            matches!((r.speed_drop_mps, lim), (Some(d), Some(m)) if d > m + 1e-3)
+                        })
+                        .map(|r| r.case)
+                        .collect(),
+                    _ => Vec::new(),
+                },
+                limit_solves: (Some(label.as_str()) == limit_label)
+                    .then(|| {
+                        let solves: Vec<&crate::optimal::LimitSummary> =
+                            mine.values().filter_map(|r| r.limit.as_deref()).collect();
+                        let sorted = |f: &dyn Fn(&crate::optimal::LimitSummary) -> f64| {
+                            let mut v: Vec<f64> = solves.iter().map(|s| f(s)).collect();
+                            v.sort_by(f64::total_cmp);
+                            v
+                        };
+                        let (t, it) = (sorted(&|s| s.solve_s), sorted(&|s| s.iterations as f64));
+                        (!solves.is_empty()).then(|| LimitSolves {
+                            solved: solves.len(),
+                            median_solve_s: quantile(&t, 0.5),
+                            max_solve_s: t[t.len() - 1],
+                            median_iterations: quantile(&it, 0.5),
+                        })
+                    })
+                    .flatten(),
                 worst_peak_roll_deg: max(&|r| r.peak_abs_phi_deg, &mut held.iter().map(|r| **r)),
                 worst_step_p99_ms: max(&|r| r.step_p99_ms, &mut mine.values().copied()),
                 worst_step_max_ms: max(&|r| r.step_max_ms, &mut mine.values().copied()),
@@ -471,7 +552,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
 }
 
 /// The per-controller table's columns (the terminal's and the report's).
-pub(super) const CONTROLLER_HEADER: [&str; 15] = [
+pub(super) const CONTROLLER_HEADER: [&str; 16] = [
     "plant",
     "controller",
     "cases",
@@ -482,6 +563,7 @@ pub(super) const CONTROLLER_HEADER: [&str; 15] = [
     "no turn",
     "errors",
     "ratio med/p10/min",
+    "of limit med/p10/min",
     "vs best cap",
     "vs reference",
     "worst roll [deg]",
@@ -505,6 +587,9 @@ pub(super) fn controller_rows(s: &Summary) -> Vec<Vec<String>> {
             o(c, "no_turn").to_string(),
             o(c, "error").to_string(),
             c.brake_ratio.map_or("-".into(), |r| {
+                format!("{:.3}/{:.3}/{:.3}", r.median, r.p10, r.min)
+            }),
+            c.fraction_of_limit.map_or("-".into(), |r| {
                 format!("{:.3}/{:.3}/{:.3}", r.median, r.p10, r.min)
             }),
             c.against_best_cap.as_ref().map_or("-".into(), |b| {
@@ -596,6 +681,23 @@ pub fn causes_and_statuses(s: &Summary) -> Vec<String> {
             .join(", ")
     };
     for c in &s.controllers {
+        if let Some(l) = c.limit_solves {
+            out.push(format!(
+                "{} {}: {} solves, median {:.1} s (longest {:.1} s), median {} iterations",
+                c.plant,
+                c.controller,
+                l.solved,
+                l.median_solve_s,
+                l.max_solve_s,
+                l.median_iterations
+            ));
+        }
+        if !c.above_limit.is_empty() {
+            out.push(format!(
+                "{} {}: a speed drop above the limit's (+1e-3 m/s) in cases {:?}",
+                c.plant, c.controller, c.above_limit
+            ));
+        }
         if let Some(p) = c.compute_parts {
             out.push(format!(
                 "{} {}: compute {:.1} s: plant, trim and loop {:.1} s, controller {:.1} s (QP {:.1} s), filter {:.1} s{}",
