@@ -231,31 +231,107 @@ fn estimator_name(e: &str) -> String {
     }
 }
 
-/// The headline table (README.md, docs/CONTROLLERS.md).
-pub fn headline_table(entries: &[Entry]) -> String {
+/// Where the limit's studies behind the headline are kept, per plant: the
+/// `summary.json` of `motodyn optimal --plant P --out DIR`, copied into the
+/// repository (the limit takes minutes; the headline's other rows run in
+/// seconds and are run again by the check).
+pub const LIMIT_STUDIES: [(&str, &str); 2] =
+    [("S3", "docs/data/limit-s3"), ("S", "docs/data/limit-s")];
+
+/// A limit study behind the headline: its record (command, date, revision)
+/// and its runs.
+#[derive(Debug, Clone)]
+pub struct LimitStudy {
+    /// Plant ("S3", "S").
+    pub plant: String,
+    /// Where it is kept, relative to the root.
+    pub dir: String,
+    /// How it was run.
+    pub run: RunRecord,
+    /// The limit's run, ridden again in the closed loop.
+    pub limit: RunSummary,
+}
+
+/// The limit studies of [`LIMIT_STUDIES`] under `root`.
+///
+/// # Errors
+/// A kept study that does not read, or has no limit run.
+pub fn limit_studies(root: &Path) -> Result<Vec<LimitStudy>> {
+    let mut out = Vec::new();
+    for (plant, dir) in LIMIT_STUDIES {
+        let (path, run, value) = crate::record::read_summary(&root.join(dir))?;
+        let file: mpc::StudyFile = crate::record::typed(&path, &run, value)?;
+        let limit = file
+            .runs
+            .into_iter()
+            .find(|r| r.controller == "limit" && r.plant == plant)
+            .ok_or_else(|| Error::Report {
+                path: path.display().to_string(),
+                message: format!("has no limit run on plant {plant}"),
+            })?;
+        out.push(LimitStudy {
+            plant: plant.to_string(),
+            dir: dir.to_string(),
+            run,
+            limit,
+        });
+    }
+    Ok(out)
+}
+
+/// The headline table (README.md, docs/CONTROLLERS.md): per plant the limit
+/// (from its kept study) above the controllers, each controller's speed drop
+/// as a fraction of the limit's.
+pub fn headline_table(entries: &[Entry], limits: &[LimitStudy]) -> String {
     let mut t = String::from(
-        "| plant | controller | what it knew | fall [s] | peak roll [deg] | peak front alpha_eq [deg] | brake ratio | speed at the end [m/s] | step median / p99 [ms] | clamps |\n\
-         | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |\n",
+        "| plant | controller | what it knew | fall [s] | peak roll [deg] | peak front alpha_eq [deg] | brake ratio | speed at the end [m/s] | speed drop [m/s] | of the limit | step median / p99 [ms] | clamps |\n\
+         | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |\n",
     );
+    let mut rows: Vec<(&RunSummary, Option<&LimitStudy>)> = Vec::new();
     for e in entries {
-        let s = &e.summary;
+        let plant = &e.summary.plant;
+        if rows.last().is_none_or(|(s, _)| &s.plant != plant)
+            && let Some(l) = limits.iter().find(|l| &l.plant == plant)
+        {
+            rows.push((&l.limit, Some(l)));
+        }
+        rows.push((&e.summary, None));
+    }
+    for (s, kept) in rows {
+        let limit = limits
+            .iter()
+            .find(|l| l.plant == s.plant)
+            .and_then(|l| l.limit.speed_drop_mps);
+        let of_limit = match (s.speed_drop_mps, limit) {
+            (_, None) | (None, _) => "-".to_string(),
+            _ if s.fall_time_s.is_some() => "0 (fell)".into(),
+            _ if s.near_fall => "0 (near fall)".into(),
+            (Some(d), Some(l)) => format!("{:.3}", d / l),
+        };
+        let (name, knew) = match kept {
+            Some(_) => (
+                "the limit (optimal control)".to_string(),
+                "everything, in advance: the plant's state and parameters, the rider's whole demand"
+                    .to_string(),
+            ),
+            None => (name(s), knew(s)),
+        };
         let step = match (ms(s.step_ms), ms(s.estimator_step_ms)) {
             (Some(a), Some(b)) => format!("{a}, filter {b}"),
             (Some(a), None) => a,
             _ => "-".into(),
         };
         t.push_str(&format!(
-            "| {} | {} | {} | {} | {:.1} | {:.1} | {} | {:.2} | {} | {} |\n",
+            "| {} | {name} | {knew} | {} | {:.1} | {:.1} | {} | {:.2} | {} | {of_limit} | {} | {} |\n",
             s.plant,
-            name(s),
-            knew(s),
             s.fall_time_s.map_or("-".into(), |v| format!("{v:.3}")),
             s.peak_abs_phi_deg,
             s.peak_abs_alpha_eq_front_deg,
             s.brake_impulse_ratio
                 .map_or("-".into(), |v| format!("{v:.3}")),
             s.x1_end_mps,
-            if s.controller == "fixed_cap" || s.controller == "rider" {
+            s.speed_drop_mps.map_or("-".into(), |v| format!("{v:.3}")),
+            if matches!(s.controller.as_str(), "fixed_cap" | "rider" | "limit") {
                 "-".into()
             } else {
                 step
@@ -264,9 +340,20 @@ pub fn headline_table(entries: &[Entry]) -> String {
         ));
     }
     t.push_str(&format!(
-        "\nThe brake ratio is the brake impulse let through over the rider's over {:.1}-{:.1} s; the fixed cap is the largest of 10, 20, ..., 200 N m that holds. Written by `cargo run --release --example results -- --write`.\n",
+        "\nThe brake ratio is the brake impulse let through over the rider's over {:.1}-{:.1} s; the speed drop is the forward speed at the start of braking minus at the end (or the fall), and \"of the limit\" that over the limit's (a fall or near fall counts 0); the fixed cap is the largest of 10, 20, ..., 200 N m that holds. Written by `cargo run --release --example results -- --write`",
         BRAKE_WINDOW.0, BRAKE_WINDOW.1
     ));
+    for l in limits {
+        t.push_str(&format!(
+            "; the limit on {} from `{}`, run {} at git revision {} (kept in `{}/summary.json`)",
+            l.plant,
+            command_line(&l.run),
+            l.run.date,
+            l.run.git_revision.as_deref().unwrap_or("unknown"),
+            l.dir
+        ));
+    }
+    t.push_str(".\n");
     t
 }
 
@@ -379,8 +466,9 @@ pub fn picture(entries: &[Entry]) -> Figure {
 /// A run fails.
 pub fn fast_blocks(root: &Path) -> Result<(Vec<(&'static str, String)>, Vec<Entry>)> {
     let entries = headline_runs(root)?;
+    let limits = limit_studies(root)?;
     let blocks = vec![
-        ("headline", headline_table(&entries)),
+        ("headline", headline_table(&entries, &limits)),
         ("ekf-lowside", ekf_table(&entries)),
         ("sharp1971", crate::sharp1971::tables()?),
     ];
@@ -392,8 +480,8 @@ pub fn campaign_block_name(campaign: &str) -> String {
     format!("campaign:{campaign}")
 }
 
-/// The first line of a campaign block: where its numbers came from.
-pub fn stamp(run: &RunRecord) -> String {
+/// The command line of a study as a user types it (`motodyn ...`).
+pub fn command_line(run: &RunRecord) -> String {
     let command: Vec<String> = run
         .command
         .iter()
@@ -406,9 +494,14 @@ pub fn stamp(run: &RunRecord) -> String {
             }
         })
         .collect();
+    command.join(" ")
+}
+
+/// The first line of a campaign block: where its numbers came from.
+pub fn stamp(run: &RunRecord) -> String {
     format!(
         "From `{}`, run {} at git revision {}:",
-        command.join(" "),
+        command_line(run),
         run.date,
         run.git_revision.as_deref().unwrap_or("unknown")
     )

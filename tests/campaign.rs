@@ -518,6 +518,32 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
     );
     assert_eq!(a.plant, b.plant);
     assert_eq!(b.nominal, Params::default(), "the mismatch's believe 1.0");
+    // The wide honest campaign: the wide one's cases, the friction range
+    // aside; the plant's friction varies, the controllers believe 1.0.
+    let wide = Campaign::load("campaigns/lowside-wide.toml").unwrap();
+    let honest = Campaign::load("campaigns/lowside-wide-honest.toml").unwrap();
+    assert_eq!(honest.cases.len(), 1000);
+    assert_eq!(wide.axis_paths(), honest.axis_paths());
+    let k = honest
+        .axis_paths()
+        .iter()
+        .position(|p| *p == "road.friction")
+        .unwrap();
+    for (a, b) in wide.cases.iter().zip(&honest.cases) {
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            if i != k {
+                assert_eq!(x, y);
+            } else {
+                assert!((0.6..=1.2).contains(y), "{y}");
+            }
+        }
+    }
+    let low = honest.cases.iter().position(|c| c[k] < 0.7).unwrap();
+    let setup = honest.case(low).unwrap();
+    assert_ne!(setup.plant, setup.nominal);
+    assert_eq!(setup.nominal, Params::default());
+    let labels: Vec<&str> = honest.controllers.iter().map(|(l, _)| l.as_str()).collect();
+    assert_eq!(labels, ["rider", "best_cap", "mpc_oracle", "mpc_ekf"]);
 }
 
 /// Six cases of the shipped envelope campaign (one without a turn, one per

@@ -3,7 +3,8 @@
 //!
 //! cargo run --release -p motodyn-optimal --example limit_lowside -- [t_end] [substeps] [max_iter] [name=value ...]
 //! (the trailing pairs are IPOPT options: numbers, integers with an `i` suffix, or strings;
-//! MOTODYN_LIMIT_PERIOD=0.005 poses the problem on another control grid)
+//! MOTODYN_LIMIT_PERIOD=0.005 poses the problem on another control grid;
+//! MOTODYN_LIMIT_THEN_SUBSTEPS=m solves it again with m steps per period from the solution)
 
 use motodyn_control::{FixedCap, run};
 use motodyn_model::scenario::Scenario;
@@ -86,9 +87,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let s = l.solution;
     println!(
-        "relaxed: speed drop {:.4} m/s; restricted solve: {}; {} periods pass the demand",
+        "relaxed: speed drop {:.4} m/s; restricted solve: {}; {} iterations in all; {} periods pass the demand",
         l.relaxed_speed_drop,
         l.restricted,
+        l.iterations,
         limit
             .brake_sets()
             .iter()
@@ -152,5 +154,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         xs[n][X1],
         last.x[X1] - xs[n][X1]
     );
+    // MOTODYN_LIMIT_THEN_SUBSTEPS=m: the same problem with m Runge-Kutta steps per
+    // period, started from this solution's controls (is its optimum a point of
+    // the other, or another local optimum?).
+    if let Some(m) = std::env::var("MOTODYN_LIMIT_THEN_SUBSTEPS")
+        .ok()
+        .map(|m| m.parse::<usize>())
+        .transpose()?
+    {
+        let other = LimitSettings {
+            substeps: m,
+            period,
+            ..Default::default()
+        };
+        let mut again = Limit::new(&scenario, S3::new(scenario.load_params()?)?, other)?;
+        again.start_from(again.point_from_controls(&controls));
+        let l2 = again.solve(&options)?;
+        println!(
+            "with {m} steps per period from this solution: speed drop {:.4} m/s ({} iterations, {:.1} s)",
+            l2.speed_drop, l2.iterations, l2.solve_s
+        );
+    }
     Ok(())
 }

@@ -38,6 +38,16 @@ type Xa = SVector<f64, NXA>;
 type Ja = SMatrix<f64, NXA, NXA>;
 type Jv = SMatrix<f64, NXA, NV>;
 
+/// One period's shooting map at a point: the state at its end, and the states
+/// after each of its Runge-Kutta steps but the last, each with its derivatives
+/// in the period's start state and controls where asked.
+#[derive(Debug, Clone)]
+struct Period {
+    end: Xa,
+    jacobians: Option<(Ja, Jv)>,
+    inner: Vec<(Xa, Option<(Ja, Jv)>)>,
+}
+
 /// Typical sizes of the states in the NLP (its variables are these units).
 pub const STATE_SCALE: [f64; NXA] = [
     0.1, 0.1, 10.0, 1.0, 1.0, 1.0, 1.0, 100.0, 100.0, 1000.0, 1000.0, 1000.0, 1000.0, 0.1,
@@ -70,17 +80,25 @@ pub struct LimitSettings {
     /// and slides it sideways (a forward speed of 1 m/s and a lateral one of 29
     /// on the reference, S3): a crash to any rider.
     pub max_sideslip: f64,
+    /// The roll band and the front tyre's peak slip angle enforced at every
+    /// Runge-Kutta step inside a period too, not only at the nodes (default
+    /// true): a rule kept at the nodes alone may be broken between them, and
+    /// a finer control grid, with more nodes, would keep it at more instants.
+    /// With the rules at every step, grids of 0.01 s and 0.005 s with the same
+    /// step give limits within 0.1 % (docs/OPTIMAL.md, the control grid).
+    pub inner_rules: bool,
 }
 
 impl Default for LimitSettings {
     fn default() -> Self {
         Self {
             period: 0.01,
-            substeps: 10,
+            substeps: 4,
             final_band: 5f64.to_radians(),
             min_rear_spin: 0.0,
             band_margin: 1e-3,
             max_sideslip: 5f64.to_radians(),
+            inner_rules: true,
         }
     }
 }
@@ -133,7 +151,7 @@ pub struct Limit<B> {
     sets: Vec<BrakeSet>,
     start_multipliers: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     /// The maps of the last point `x` (values and Jacobians), by period.
-    cache: Option<(Vec<f64>, Vec<(Xa, Option<(Ja, Jv)>)>)>,
+    cache: Option<(Vec<f64>, Vec<Period>)>,
 }
 
 /// Why the problem could not be posed.
@@ -281,6 +299,11 @@ impl<B: Bike + Sync> Limit<B> {
 
     /// One period by `substeps` Runge-Kutta steps: the state at its end.
     pub fn map(&self, xa: &Xa, v: &[f64; 2], t0: f64) -> Xa {
+        *self.map_steps(xa, v, t0).last().expect("at least one step")
+    }
+
+    /// [`Limit::map`]'s state after each of its Runge-Kutta steps.
+    pub fn map_steps(&self, xa: &Xa, v: &[f64; 2], t0: f64) -> Vec<Xa> {
         let m = self.settings.substeps;
         let h = self.settings.period / m as f64;
         let f = |x: &Xa, t: f64| {
@@ -288,6 +311,7 @@ impl<B: Bike + Sync> Limit<B> {
             self.model.rhs(x, &SVector::<f64, NV>::new(c, v[V_TAU]))
         };
         let mut x = *xa;
+        let mut steps = Vec::with_capacity(m);
         for i in 0..m {
             let t = t0 + i as f64 * h;
             let k1 = f(&x, t);
@@ -295,14 +319,23 @@ impl<B: Bike + Sync> Limit<B> {
             let k3 = f(&(x + k2 * (h / 2.0)), t + h / 2.0);
             let k4 = f(&(x + k3 * h), t + h);
             x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            steps.push(x);
         }
-        x
+        steps
     }
 
     /// [`Limit::map`] and its exact derivatives in the start state and the
     /// controls (forward differentiation of the Runge-Kutta steps, each stage's
     /// Jacobian from [`Prediction::linearize`]).
     pub fn map_with_jacobians(&self, xa: &Xa, v: &[f64; 2], t0: f64) -> (Xa, Ja, Jv) {
+        *self
+            .map_steps_with_jacobians(xa, v, t0)
+            .last()
+            .expect("at least one step")
+    }
+
+    /// [`Limit::map_with_jacobians`] after each Runge-Kutta step.
+    pub fn map_steps_with_jacobians(&self, xa: &Xa, v: &[f64; 2], t0: f64) -> Vec<(Xa, Ja, Jv)> {
         let m = self.settings.substeps;
         let h = self.settings.period / m as f64;
         // Stage: value, d/dxa0, d/dv of the rate at (x, t) with x's own derivatives.
@@ -318,6 +351,7 @@ impl<B: Bike + Sync> Limit<B> {
             (f, a * sx, a * sv + bv)
         };
         let (mut x, mut sx, mut sv) = (*xa, Ja::identity(), Jv::zeros());
+        let mut steps = Vec::with_capacity(m);
         for i in 0..m {
             let t = t0 + i as f64 * h;
             let (k1, a1, b1) = stage(&x, &sx, &sv, t);
@@ -337,8 +371,9 @@ impl<B: Bike + Sync> Limit<B> {
             x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
             sx += (a1 + a2 * 2.0 + a3 * 2.0 + a4) * (h / 6.0);
             sv += (b1 + b2 * 2.0 + b3 * 2.0 + b4) * (h / 6.0);
+            steps.push((x, sx, sv));
         }
-        (x, sx, sv)
+        steps
     }
 
     fn state_at(w: &[f64], k: usize) -> Xa {
@@ -438,39 +473,70 @@ impl<B: Bike + Sync> Limit<B> {
     }
 
     /// The maps of every period at `w`, with their Jacobians if asked (cached).
-    fn maps(&mut self, w: &[f64], jacobians: bool) -> Eval<&[(Xa, Option<(Ja, Jv)>)]> {
+    fn maps(&mut self, w: &[f64], jacobians: bool) -> Eval<&[Period]> {
         let fresh = match &self.cache {
             Some((x, maps)) => {
-                x.as_slice() != w || (jacobians && maps.iter().any(|m| m.1.is_none()))
+                x.as_slice() != w || (jacobians && maps.iter().any(|m| m.jacobians.is_none()))
             }
             None => true,
         };
         if fresh {
             let n = self.intervals();
             let me = &*self;
-            let maps: Vec<(Xa, Option<(Ja, Jv)>)> = (0..n)
+            let maps: Vec<Period> = (0..n)
                 .into_par_iter()
                 .map(|k| {
                     let (x, v, t) = (Self::state_at(w, k), Self::control_at(w, k), me.times[k]);
-                    if jacobians {
-                        let (e, a, b) = me.map_with_jacobians(&x, &v, t);
-                        (e, Some((a, b)))
+                    let mut steps: Vec<(Xa, Option<(Ja, Jv)>)> = if jacobians {
+                        me.map_steps_with_jacobians(&x, &v, t)
+                            .into_iter()
+                            .map(|(e, a, b)| (e, Some((a, b))))
+                            .collect()
                     } else {
-                        (me.map(&x, &v, t), None)
+                        me.map_steps(&x, &v, t)
+                            .into_iter()
+                            .map(|e| (e, None))
+                            .collect()
+                    };
+                    let (end, jacobians) = steps.pop().expect("at least one step");
+                    Period {
+                        end,
+                        jacobians,
+                        inner: steps,
                     }
                 })
                 .collect();
-            if maps.iter().any(|(e, j)| {
-                !e.iter().all(|v| v.is_finite())
-                    || j.as_ref()
-                        .is_some_and(|(a, b)| !a.iter().chain(b.iter()).all(|v| v.is_finite()))
-            }) {
+            let finite = |(e, j): &(Xa, Option<(Ja, Jv)>)| {
+                e.iter().all(|v| v.is_finite())
+                    && j.as_ref()
+                        .is_none_or(|(a, b)| a.iter().chain(b.iter()).all(|v| v.is_finite()))
+            };
+            if maps
+                .iter()
+                .any(|p| !finite(&(p.end, p.jacobians)) || !p.inner.iter().all(finite))
+            {
                 self.cache = None;
                 return Err(EvalFailed);
             }
             self.cache = Some((w.to_vec(), maps));
         }
         Ok(&self.cache.as_ref().unwrap().1)
+    }
+
+    /// Rows of inner rules per period: the front slip and the roll after each
+    /// Runge-Kutta step but the last (the next node's).
+    fn inner_rows(&self) -> usize {
+        if self.settings.inner_rules {
+            2 * (self.settings.substeps - 1)
+        } else {
+            0
+        }
+    }
+
+    /// The first inner rule's row.
+    fn inner_offset(&self) -> usize {
+        let n = self.intervals();
+        n * NXA + n.saturating_sub(1) + n
     }
 
     /// The objective's scale: the forward speed in units of 10 m/s.
@@ -483,7 +549,7 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
     }
     fn num_constraints(&self) -> usize {
         let n = self.intervals();
-        n * NXA + n.saturating_sub(1) + n
+        n * NXA + n.saturating_sub(1) + n + n * self.inner_rows()
     }
     fn bounds(&self, l: &mut [f64], u: &mut [f64]) {
         let n = self.intervals();
@@ -539,9 +605,18 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         let rate = n * NXA..n * NXA + n.saturating_sub(1);
         l[rate.clone()].fill(-self.tau_step / CONTROL_SCALE[1]);
         u[rate].fill(self.tau_step / CONTROL_SCALE[1]);
-        let front = n * NXA + n.saturating_sub(1)..;
+        let front = n * NXA + n.saturating_sub(1)..self.inner_offset();
         l[front.clone()].fill(-self.alpha_max / ALPHA_SCALE);
         u[front].fill(self.alpha_max / ALPHA_SCALE);
+        let phi_t = self.turn_roll();
+        let band = self.band - self.settings.band_margin;
+        for r in (self.inner_offset()..self.num_constraints()).step_by(2) {
+            (l[r], u[r]) = (-self.alpha_max / ALPHA_SCALE, self.alpha_max / ALPHA_SCALE);
+            (l[r + 1], u[r + 1]) = (
+                (phi_t - band) / STATE_SCALE[PHI],
+                (phi_t + band) / STATE_SCALE[PHI],
+            );
+        }
     }
     fn initial_point(&self, w: &mut [f64]) {
         w.copy_from_slice(&self.start_point);
@@ -561,10 +636,28 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
     }
     fn constraints(&mut self, w: &[f64], _: bool, g: &mut [f64]) -> Eval {
         let n = self.intervals();
-        let maps: Vec<Xa> = self.maps(w, false)?.iter().map(|m| m.0).collect();
-        for (k, end) in maps.iter().enumerate() {
+        let rows = self.inner_rows();
+        let inner_off = self.inner_offset();
+        let maps: Vec<(Xa, Vec<Xa>)> = self
+            .maps(w, false)?
+            .iter()
+            .map(|m| (m.end, m.inner.iter().map(|q| q.0).collect()))
+            .collect();
+        for (k, (end, inner)) in maps.iter().enumerate() {
             for i in 0..NXA {
                 g[k * NXA + i] = end[i] / STATE_SCALE[i] - w[(k + 1) * BLOCK + i];
+            }
+            if rows == 0 {
+                continue;
+            }
+            for (j, x) in inner.iter().enumerate() {
+                let alpha = self.front_slip(x).0;
+                if !alpha.is_finite() {
+                    return Err(EvalFailed);
+                }
+                let r = inner_off + k * rows + 2 * j;
+                g[r] = alpha / ALPHA_SCALE;
+                g[r + 1] = x[PHI] / STATE_SCALE[PHI];
             }
         }
         for k in 1..n {
@@ -598,14 +691,48 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         for k in 1..=n {
             s.extend((0..NX).map(|j| (off + k - 1, k * BLOCK + j)));
         }
+        // The inner rules: each depends on its period's start state and controls.
+        let rows = self.inner_rows();
+        for k in 0..n {
+            for r in 0..rows {
+                let row = self.inner_offset() + k * rows + r;
+                s.extend((0..BLOCK).map(|j| (row, k * BLOCK + j)));
+            }
+        }
         s
     }
     fn jacobian_values(&mut self, w: &[f64], _: bool, values: &mut [f64]) -> Eval {
         let n = self.intervals();
-        let maps = self.maps(w, true)?;
+        let inner_rules = self.inner_rows() > 0;
+        self.maps(w, true)?;
+        let maps = &self.cache.as_ref().expect("the maps are cached").1;
+        // The inner rules' rows: the front slip's gradient and the roll's row
+        // of each step's derivatives, chained.
+        let mut inner_values = Vec::new();
+        if inner_rules {
+            for m in maps.iter() {
+                for (x, j) in &m.inner {
+                    let (a, b) = j.as_ref().expect("Jacobians computed");
+                    let x = SVector::<f64, NX>::from_fn(|i, _| x[i]);
+                    let grad = self.model.slip_gradients(&x).1[1];
+                    for (row, scale) in [(None, ALPHA_SCALE), (Some(PHI), STATE_SCALE[PHI])] {
+                        let d = |col: &dyn Fn(usize) -> f64| match row {
+                            None => (0..NX).map(|i| grad[i] * col(i)).sum::<f64>(),
+                            Some(r) => col(r),
+                        };
+                        for jj in 0..NXA {
+                            inner_values.push(d(&|i| a[(i, jj)]) * STATE_SCALE[jj] / scale);
+                        }
+                        for jj in 0..NV {
+                            inner_values.push(d(&|i| b[(i, jj)]) * CONTROL_SCALE[jj] / scale);
+                        }
+                    }
+                }
+            }
+        }
         let mut p = 0;
-        for (_, j) in maps.iter() {
-            let (a, b) = j.as_ref().expect("Jacobians computed");
+        for m in maps.iter() {
+            let (a, b) = m.jacobians.as_ref().expect("Jacobians computed");
             for i in 0..NXA {
                 for j in 0..NXA {
                     values[p] = a[(i, j)] * STATE_SCALE[j] / STATE_SCALE[i];
@@ -634,6 +761,10 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
                 p += 1;
             }
         }
+        if !inner_values.iter().all(|v| v.is_finite()) {
+            return Err(EvalFailed);
+        }
+        values[p..p + inner_values.len()].copy_from_slice(&inner_values);
         Ok(())
     }
 }
@@ -713,7 +844,7 @@ impl<B: Bike + Sync> Limit<B> {
         let rw = CONTROL_SCALE[V_TAU].powi(-2);
         // The solve's last Jacobians are those at `w` when it ended there.
         let cached: Option<Vec<(Ja, Jv)>> = match &self.cache {
-            Some((x, maps)) if x.as_slice() == w => maps.iter().map(|m| m.1).collect(),
+            Some((x, maps)) if x.as_slice() == w => maps.iter().map(|m| m.jacobians).collect(),
             _ => None,
         };
         let lin = cached.unwrap_or_else(|| {

@@ -59,7 +59,9 @@ fn the_problem_starts_at_the_first_period_of_braking_in_the_turn() {
     assert_eq!(l.brake_bounds(0), (-100.0, 0.0));
     assert_eq!(l.brake_bounds(1), (0.0, 0.0));
     assert_eq!(limit.num_variables(), 500 * 16 + 14);
-    assert_eq!(limit.num_constraints(), 500 * 14 + 499 + 500);
+    // Continuity, the steering torque's rate, the front slip at the nodes, and
+    // the front slip and the roll after each of the 3 inner Runge-Kutta steps.
+    assert_eq!(limit.num_constraints(), 500 * 14 + 499 + 500 + 500 * 6);
 }
 
 #[test]
@@ -242,5 +244,73 @@ fn the_limit_of_a_short_lowside_bounds_the_caps_and_rides_in_the_loop() {
         (replay_drop - s.speed_drop).abs() < 1e-3,
         "{replay_drop} against {}",
         s.speed_drop
+    );
+}
+
+/// The NLP's constraint Jacobian (every row: continuity, rate, the front slip at
+/// the nodes, the inner rules after each Runge-Kutta step) against central
+/// differences of its constraints, at a point in hard braking.
+#[test]
+fn the_constraint_jacobian_is_that_of_the_constraints() {
+    let mut scenario = Scenario::reference();
+    scenario.run.t_end = 5.1;
+    let plant = S3::new(scenario.load_params().unwrap()).unwrap();
+    let settings = LimitSettings {
+        substeps: 3,
+        ..Default::default()
+    };
+    let mut limit = Limit::new(&scenario, plant, settings).unwrap();
+    let n = limit.intervals();
+    assert_eq!(n, 10);
+    let m = limit.num_constraints();
+    assert_eq!(m, 10 * 14 + 9 + 10 + 10 * 4);
+    // Controls that move the state: the brake command inside the period's
+    // demand (-5 k to -5 (k + 1) N m) but at none of its Runge-Kutta stages'
+    // demands (where `max(c, d)` has its kink), steering torque; the nodes off
+    // the trajectory a little, so that continuity rows are not zero.
+    let controls: Vec<[f64; 2]> = (0..n).map(|k| [-5.0 * k as f64 - 2.3, 3.0]).collect();
+    let mut w = limit.point_from_controls(&controls);
+    for (i, v) in w.iter_mut().enumerate().skip(14) {
+        *v += 1e-3 * ((i * 7919) % 13) as f64 / 13.0;
+    }
+    let pattern = limit.jacobian_structure();
+    let mut values = vec![0.0; pattern.len()];
+    limit.jacobian_values(&w, true, &mut values).unwrap();
+    let mut dense = vec![vec![0.0; w.len()]; m];
+    for (&(r, c), v) in pattern.iter().zip(&values) {
+        dense[r][c] += v;
+    }
+    let g = |limit: &mut Limit<S3>, w: &[f64]| {
+        let mut g = vec![0.0; m];
+        limit.constraints(w, true, &mut g).unwrap();
+        g
+    };
+    let h = 1e-6;
+    let mut worst = (0.0_f64, 0, 0);
+    for c in 0..w.len() {
+        let (mut p, mut q) = (w.clone(), w.clone());
+        p[c] += h;
+        q[c] -= h;
+        let (gp, gq) = (g(&mut limit, &p), g(&mut limit, &q));
+        for r in 0..m {
+            let fd = (gp[r] - gq[r]) / (2.0 * h);
+            let err = (fd - dense[r][c]).abs() / (1.0 + fd.abs());
+            if err > worst.0 {
+                worst = (err, r, c);
+            }
+        }
+    }
+    assert!(
+        worst.0 < 1e-5,
+        "row {} column {}: {:e} off",
+        worst.1,
+        worst.2,
+        worst.0
+    );
+    // The inner rules are live: the front slip's rows are not all zero.
+    let inner = 10 * 14 + 9 + 10;
+    assert!(
+        (0..10).any(|k| dense[inner + 4 * k].iter().any(|v| v.abs() > 1e-3)),
+        "the inner front-slip rows have no derivatives"
     );
 }
