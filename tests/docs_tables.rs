@@ -22,7 +22,27 @@ fn pages() -> Vec<(&'static str, String)> {
 
 #[test]
 fn the_fast_tables_equal_a_fresh_run() {
-    let (fresh, _) = results::fast_blocks(root()).expect("the runs");
+    let (fresh, entries) = results::fast_blocks(root()).expect("the runs");
+    // The kept limit studies bound every controller of the headline that holds:
+    // its speed drop is at most the limit's on its plant (+1e-3 m/s).
+    let limits = results::limit_studies(root()).expect("the kept limit studies");
+    assert_eq!(limits.len(), 2);
+    for e in entries.iter().filter(|e| e.run.held()) {
+        let l = limits
+            .iter()
+            .find(|l| l.plant == e.summary.plant)
+            .expect("a limit per plant");
+        let (d, lim) = (
+            e.summary.speed_drop_mps.unwrap(),
+            l.limit.speed_drop_mps.unwrap(),
+        );
+        assert!(
+            d <= lim + 1e-3,
+            "{} on {}: {d} m/s above the limit's {lim}",
+            e.summary.controller,
+            l.plant
+        );
+    }
     let pages = pages();
     let mut stale = Vec::new();
     for (name, block) in &fresh {
