@@ -702,43 +702,55 @@ pub fn run(c: &Campaign, out: &Path, opts: Options) -> Result<Vec<Row>> {
             message: format!("cannot start the thread pool: {e}"),
         })?;
     let stopped = || opts.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst));
-    let fresh: Vec<Option<Result<Row>>> = pool.install(|| {
-        units
+    let finish = |row: Option<Result<Row>>| -> Option<Result<Row>> {
+        let row = match row? {
+            Ok(r) => log_row(&log, &jsonl, r),
+            Err(e) => return Some(Err(e)),
+        };
+        let row = match row {
+            Ok(r) => r,
+            Err(e) => return Some(Err(e)),
+        };
+        if row.fell() {
+            falls.fetch_add(1, Ordering::Relaxed);
+        }
+        if row.status != super::runner::Status::Ok {
+            failures.fetch_add(1, Ordering::Relaxed);
+        }
+        bar.set_message(format!(
+            "falls {}, not ok {}",
+            falls.load(Ordering::Relaxed),
+            failures.load(Ordering::Relaxed)
+        ));
+        bar.inc(1);
+        Some(Ok(row))
+    };
+    // The limit's units go one at a time from this thread, each solve's
+    // shooting maps spread over the pool: IPOPT solves one problem at a time
+    // in a process (its linear solver keeps global state), and a pool worker
+    // waiting for the solver would neither help the solve under way nor be
+    // safe (a worker that holds it may pick up, while it waits for its own
+    // maps, a queued unit that asks for it again).
+    let is_limit = |k: usize| matches!(c.controllers[k].1, CampaignController::Limit(_));
+    let (limits, others): (Vec<_>, Vec<_>) = units.iter().partition(|u| is_limit(u.2));
+    let mut fresh: Vec<Option<Result<Row>>> = pool.install(|| {
+        others
             .par_iter()
-            .map(|&(case, p, k)| {
+            .map(|&&(case, p, k)| {
                 if stopped() {
                     return None;
                 }
-                Some(run_unit(c, case, p, k))
-            })
-            .map(|row| {
-                let row = match row? {
-                    Ok(r) => r,
-                    Err(e) => return Some(Err(e)),
-                };
-                Some(log_row(&log, &jsonl, row))
-            })
-            .map(|row| {
-                let row = match row? {
-                    Ok(r) => r,
-                    Err(e) => return Some(Err(e)),
-                };
-                if row.fell() {
-                    falls.fetch_add(1, Ordering::Relaxed);
-                }
-                if row.status != super::runner::Status::Ok {
-                    failures.fetch_add(1, Ordering::Relaxed);
-                }
-                bar.set_message(format!(
-                    "falls {}, not ok {}",
-                    falls.load(Ordering::Relaxed),
-                    failures.load(Ordering::Relaxed)
-                ));
-                bar.inc(1);
-                Some(Ok(row))
+                finish(Some(run_unit(c, case, p, k)))
             })
             .collect()
     });
+    for &(case, p, k) in limits {
+        if stopped() {
+            fresh.push(None);
+            continue;
+        }
+        fresh.push(finish(Some(pool.install(|| run_unit(c, case, p, k)))));
+    }
     bar.finish_and_clear();
     let total = done.len() + units.len();
     let mut rows = done;
