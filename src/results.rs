@@ -548,9 +548,17 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
     };
     let mut t = format!("{}\n\n", stamp(&run));
     let reference = s.reference.is_some();
+    // With a limit: each controller's speed drop over the limit's.
+    let limit = s.controllers.iter().any(|c| c.limit_solves.is_some());
     t.push_str("| plant | controller | what it knew | falls (before braking) | near falls | no turn | errors | brake ratio med / p10 / min | vs best cap |");
+    if limit {
+        t.push_str(" speed drop med / p10 / min [m/s] | of the limit med / p10 / min |");
+    }
     t.push_str(if reference { " vs reference |\n" } else { "\n" });
     t.push_str("| --- | --- | --- | --- | ---: | ---: | ---: | --- | --- |");
+    if limit {
+        t.push_str(" --- | --- |");
+    }
     t.push_str(if reference { " --- |\n" } else { "\n" });
     for c in &s.controllers {
         let o = |k: &str| c.outcomes.get(k).copied().unwrap_or(0);
@@ -570,14 +578,31 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
             )),
             against(&c.against_best_cap),
         ));
+        if limit {
+            let stats = |r: Option<crate::campaign::summary::RatioStats>| {
+                r.map_or("-".into(), |r| {
+                    format!("{:.3} / {:.3} / {:.3}", r.median, r.p10, r.min)
+                })
+            };
+            t.push_str(&format!(
+                " {} | {} |",
+                stats(c.speed_drop_mps),
+                stats(c.fraction_of_limit)
+            ));
+        }
         if reference {
             t.push_str(&format!(" {} |", against(&c.against_reference)));
         }
         t.push('\n');
     }
     t.push_str(&format!(
-        "\n{} cases. \"vs best cap\": the cases where the controller brakes at least the best cap's ratio - 0.02, out of those where some cap holds, and its falls there{}. Written by `cargo run --release --example results -- --write --campaign {}`.\n",
+        "\n{} cases. \"vs best cap\": the cases where the controller brakes at least the best cap's ratio - 0.02, out of those where some cap holds, and its falls there{}{}. Written by `cargo run --release --example results -- --write --campaign {}`.\n",
         s.cases,
+        if limit {
+            "; the speed drop over the cases it holds; \"of the limit\": its speed drop over the limit's where the limit holds, a fall or near fall counting 0"
+        } else {
+            ""
+        },
         if reference {
             format!("; \"vs reference\": the same against `{}`", s.reference.as_deref().unwrap_or(""))
         } else {
