@@ -86,6 +86,17 @@ pub struct LimitSummary {
     pub solver: String,
 }
 
+/// A run the limit's solve starts from, in a campaign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LimitStart {
+    /// The best cap's run (of `OptimalOptions::caps`; where every cap falls,
+    /// the smallest cap's).
+    BestCap,
+    /// The shipped MPC's run (`scenarios/mpc.toml`), told the truth.
+    Mpc,
+}
+
 /// The limit's settings on the command line.
 #[derive(Debug, Clone)]
 pub struct OptimalOptions {
@@ -95,6 +106,9 @@ pub struct OptimalOptions {
     pub max_iter: usize,
     /// The best cap's search range (N m).
     pub caps: CapRange,
+    /// The starts of a campaign case's solve, each solved and the best kept
+    /// (`motodyn optimal` starts from the best cap's and the MPC's runs).
+    pub starts: Vec<LimitStart>,
 }
 
 impl Default for OptimalOptions {
@@ -107,6 +121,7 @@ impl Default for OptimalOptions {
                 to: 500.0,
                 resolution: 1.0,
             },
+            starts: vec![LimitStart::BestCap],
         }
     }
 }
@@ -165,10 +180,10 @@ pub fn study(
 }
 
 /// The limit of one campaign case on `plant` with parameters `truth`, solved
-/// from the best cap's run (of `opts.caps`, searched here; where every cap
-/// falls, the smallest cap's run): its summary and its controls ridden again in
-/// the closed loop. One solve, where `motodyn optimal` makes two (from the best
-/// cap and from the MPC).
+/// from each of `opts.starts`: the best cap's run (of `opts.caps`, searched
+/// here; where every cap falls, the smallest cap's run) and the shipped MPC's
+/// run told the truth. The best solved start's summary, and its controls
+/// ridden again in the closed loop.
 ///
 /// # Errors
 /// As [`study`]: a plant other than S or S3, no steady turn, a failed run or
@@ -179,19 +194,38 @@ pub fn case_limit(
     plant: ModelKind,
     opts: &OptimalOptions,
 ) -> Result<(LimitSummary, ClosedLoopRun)> {
-    let search = search_cap_range(scenario, truth, plant, &opts.caps)?;
-    let start = match (&search.best, &search.smallest_falling) {
-        (Some((_, r)), _) => ("best_cap".to_string(), r),
-        (None, Some((_, r))) => ("smallest_falling_cap".to_string(), r),
-        (None, None) => {
-            return Err(Error::Limit {
-                case: scenario.name.clone(),
-                status: None,
-                message: "no cap of the start's search ran".into(),
-            });
+    let mut runs: Vec<(String, ClosedLoopRun)> = Vec::new();
+    for start in &opts.starts {
+        match start {
+            LimitStart::BestCap => {
+                let search = search_cap_range(scenario, truth, plant, &opts.caps)?;
+                runs.push(match (search.best, search.smallest_falling) {
+                    (Some((_, r)), _) => ("best_cap".to_string(), r),
+                    (None, Some((_, r))) => ("smallest_falling_cap".to_string(), r),
+                    (None, None) => {
+                        return Err(Error::Limit {
+                            case: scenario.name.clone(),
+                            status: None,
+                            message: "no cap of the start's search ran".into(),
+                        });
+                    }
+                });
+            }
+            LimitStart::Mpc => {
+                let mut omniscient = scenario.clone();
+                omniscient.controller = None;
+                let run = ControllerKind::Mpc(MpcSettings::default()).run(
+                    &omniscient,
+                    truth,
+                    truth,
+                    plant,
+                )?;
+                runs.push(("mpc".to_string(), run));
+            }
         }
-    };
-    limit_on(scenario, truth, plant, &[start], opts)
+    }
+    let starts: Vec<(String, &ClosedLoopRun)> = runs.iter().map(|(n, r)| (n.clone(), r)).collect();
+    limit_on(scenario, truth, plant, &starts, opts)
 }
 
 /// The limit on `plant` from each start's run; the best solved start's

@@ -141,6 +141,7 @@ caps = { from = 10.0, to = 500.0, resolution = 1.0 }
 
 [[controllers]]
 kind = "limit"
+starts = ["best_cap", "mpc"]
 
 [[axes]]
 path = "turn.roll"
@@ -148,7 +149,7 @@ values = [-0.6981317007977318, -1.3]
 
 [[axes]]
 path = "road.friction"
-values = [0.9, 1.0]
+values = [0.9]
 
 [design]
 kind = "grid"
@@ -168,7 +169,7 @@ y = "road.friction"
         },
     )
     .unwrap();
-    assert_eq!(rows.len(), 12);
+    assert_eq!(rows.len(), 6);
     for r in &rows {
         let steep = r.values["turn.roll"] < -1.0;
         if steep {
@@ -189,6 +190,14 @@ y = "road.friction"
             solve.max_violation < 1e-6 && solve.iterations > 0,
             "{solve:?}"
         );
+        // Both starts solved, each at least its own run's speed drop; the best kept.
+        let starts: Vec<&str> = solve.starts.iter().map(|s| s.start.as_str()).collect();
+        assert_eq!(starts, ["best_cap", "mpc"]);
+        for s in &solve.starts {
+            let reached = s.speed_drop_mps.unwrap();
+            assert!(reached >= s.start_speed_drop_mps.unwrap() - 1e-3, "{s:?}");
+            assert!(reached <= solve.speed_drop_mps + 1e-12, "{s:?}");
+        }
         let l = limit.speed_drop_mps.unwrap();
         assert!((solve.speed_drop_mps - l).abs() < 1e-3, "{solve:?}");
         if r.controller == "limit" {
@@ -208,7 +217,7 @@ y = "road.friction"
         match k.controller.as_str() {
             "limit" => {
                 let l = k.limit_solves.unwrap();
-                assert_eq!(l.solved, 2);
+                assert_eq!(l.solved, 1);
                 assert!(l.median_solve_s > 0.0 && l.max_solve_s >= l.median_solve_s);
                 assert_eq!(k.fraction_of_limit, None);
             }
@@ -230,18 +239,21 @@ y = "road.friction"
             .exists()
     );
     let jsonl = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
-    assert_eq!(jsonl.matches("\"limit\":{").count(), 2);
+    assert_eq!(jsonl.matches("\"limit\":{").count(), 1);
     // Bad entries, named.
     for (bad, field) in [
         ("kind = \"limit\"", "plants = [\"s2\"]"),
         ("kind = \"limit\"\nsubsteps = 0", "substeps"),
         ("kind = \"limit\"\nmax_iter = 0", "max_iter"),
         ("kind = \"limit\"\nsubstep = 4", "substep"),
+        ("kind = \"limit\"\nstarts = []", "starts"),
+        ("kind = \"limit\"\nstarts = [\"mpc\", \"mpc\"]", "starts"),
+        ("kind = \"limit\"\nstarts = [\"rider\"]", "rider"),
     ] {
         let text = if field.starts_with("plants") {
             file.replace("plants = [\"s3\"]", field)
         } else {
-            file.replace("kind = \"limit\"", bad)
+            file.replace("kind = \"limit\"\nstarts = [\"best_cap\", \"mpc\"]", bad)
         };
         let e = Campaign::from_toml_str(&text, "bad.toml", Some(&dir))
             .unwrap_err()

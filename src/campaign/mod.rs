@@ -154,6 +154,10 @@ pub enum ControllerEntry {
         /// IPOPT's iteration limit per solve (default 3000).
         #[serde(default = "limit_max_iter")]
         max_iter: usize,
+        /// The runs each case's solve starts from, each solved and the best
+        /// kept: `best_cap`, `mpc` (default `["best_cap"]`).
+        #[serde(default = "limit_starts")]
+        starts: Vec<crate::optimal::LimitStart>,
     },
 }
 
@@ -163,6 +167,10 @@ fn limit_substeps() -> usize {
 
 fn limit_max_iter() -> usize {
     crate::optimal::OptimalOptions::default().max_iter
+}
+
+fn limit_starts() -> Vec<crate::optimal::LimitStart> {
+    crate::optimal::OptimalOptions::default().starts
 }
 
 fn shipped_mpc() -> String {
@@ -466,7 +474,20 @@ impl Campaign {
                         ControllerKind::Lqr(s, sched),
                     ));
                 }
-                ControllerEntry::Limit { substeps, max_iter } => {
+                ControllerEntry::Limit {
+                    substeps,
+                    max_iter,
+                    starts,
+                } => {
+                    if starts.is_empty()
+                        || (1..starts.len()).any(|i| starts[..i].contains(&starts[i]))
+                    {
+                        return Err(bad(
+                            origin,
+                            format!("{field}.starts"),
+                            "list each start once, at least one: \"best_cap\", \"mpc\"",
+                        ));
+                    }
                     if !(1..=100).contains(substeps) {
                         return Err(bad(
                             origin,
@@ -500,6 +521,7 @@ impl Campaign {
                         CampaignController::Limit(crate::optimal::OptimalOptions {
                             substeps: *substeps,
                             max_iter: *max_iter,
+                            starts: starts.clone(),
                             ..Default::default()
                         }),
                     ));

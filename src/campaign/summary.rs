@@ -261,8 +261,16 @@ fn knew(c: &Campaign) -> Vec<Knew> {
                     "the plant's true parameters".into(),
                     format!(
                         "everything, in advance: optimal control over the run \
-                         (multiple shooting, {} Runge-Kutta steps per period), from the best cap's run",
-                        o.substeps
+                         (multiple shooting, {} Runge-Kutta steps per period), from {}",
+                        o.substeps,
+                        o.starts
+                            .iter()
+                            .map(|s| match s {
+                                crate::optimal::LimitStart::BestCap => "the best cap's run",
+                                crate::optimal::LimitStart::Mpc => "the MPC's run",
+                            })
+                            .collect::<Vec<_>>()
+                            .join(" and ")
                     ),
                 ),
             };
