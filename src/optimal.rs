@@ -34,13 +34,21 @@ pub struct StartReport {
     /// Iterations of its solves.
     pub iterations: usize,
     /// The KKT residual at its end (unscaled).
+    #[serde(deserialize_with = "nan_if_null")]
     pub kkt_residual: f64,
     /// The largest constraint violation at its end.
+    #[serde(deserialize_with = "nan_if_null")]
     pub max_violation: f64,
     /// Wall time of its solves (s).
     pub solve_s: f64,
     /// Why it failed, if it did.
     pub error: Option<String>,
+}
+
+/// A number written by serde_json, which writes NaN (a start that failed
+/// before the solver measured it) as `null`: `null` reads back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The limit as `summary.json` gives it.
@@ -466,4 +474,33 @@ pub fn report_section(p: &mut motodyn_analysis::html::Page, l: &LimitSummary) {
         ],
         &rows,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StartReport;
+
+    /// A failed start's NaN figures go into `results.jsonl` as `null` and read
+    /// back as NaN (so that the row parses on `--resume` and in Python).
+    #[test]
+    fn a_failed_starts_nan_figures_read_back() {
+        let r = StartReport {
+            start: "mpc".into(),
+            start_speed_drop_mps: Some(1.0),
+            status: "invalid_number_detected".into(),
+            speed_drop_mps: None,
+            relaxed_speed_drop_mps: None,
+            restricted: None,
+            iterations: 0,
+            kkt_residual: f64::NAN,
+            max_violation: f64::NAN,
+            solve_s: 0.0,
+            error: Some("failed".into()),
+        };
+        let text = serde_json::to_string(&r).unwrap();
+        assert!(text.contains("\"kkt_residual\":null"), "{text}");
+        let back: StartReport = serde_json::from_str(&text).unwrap();
+        assert!(back.kkt_residual.is_nan() && back.max_violation.is_nan());
+        assert_eq!(back.status, r.status);
+    }
 }
