@@ -283,6 +283,19 @@ fn knew(c: &Campaign) -> Vec<Knew> {
         .collect()
 }
 
+impl RatioStats {
+    /// The median, 10th percentile and least of `values` (null if empty).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Option<Self> {
+        let mut v: Vec<f64> = values.into_iter().collect();
+        v.sort_by(f64::total_cmp);
+        (!v.is_empty()).then(|| Self {
+            median: quantile(&v, 0.5),
+            p10: quantile(&v, 0.1),
+            min: v[0],
+        })
+    }
+}
+
 pub(super) fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
@@ -359,8 +372,6 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 *statuses.entry(r.status.name().to_string()).or_insert(0) += 1;
             }
             let held: Vec<&&Row> = mine.values().filter(|r| r.held()).collect();
-            let mut ratios: Vec<f64> = held.iter().filter_map(|r| r.brake_impulse_ratio).collect();
-            ratios.sort_by(f64::total_cmp);
             let max = |f: &dyn Fn(&Row) -> Option<f64>, rs: &mut dyn Iterator<Item = &Row>| {
                 rs.filter_map(f)
                     .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))))
@@ -415,32 +426,12 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                         .filter(|r| r.held() && rider_fell(r.case))
                         .count()
                 }),
-                brake_ratio: (!ratios.is_empty()).then(|| RatioStats {
-                    median: quantile(&ratios, 0.5),
-                    p10: quantile(&ratios, 0.1),
-                    min: ratios[0],
-                }),
-                speed_drop_mps: {
-                    let mut d: Vec<f64> = held.iter().filter_map(|r| r.speed_drop_mps).collect();
-                    d.sort_by(f64::total_cmp);
-                    (!d.is_empty()).then(|| RatioStats {
-                        median: quantile(&d, 0.5),
-                        p10: quantile(&d, 0.1),
-                        min: d[0],
-                    })
-                },
-                fraction_of_limit: {
-                    let mut f: Vec<f64> =
-                        mine.values().filter_map(|r| r.fraction_of_limit).collect();
-                    f.sort_by(f64::total_cmp);
-                    (limit.is_some() && Some(label.as_str()) != limit_label && !f.is_empty()).then(
-                        || RatioStats {
-                            median: quantile(&f, 0.5),
-                            p10: quantile(&f, 0.1),
-                            min: f[0],
-                        },
-                    )
-                },
+                brake_ratio: RatioStats::of(held.iter().filter_map(|r| r.brake_impulse_ratio)),
+                speed_drop_mps: RatioStats::of(held.iter().filter_map(|r| r.speed_drop_mps)),
+                fraction_of_limit: RatioStats::of(
+                    mine.values().filter_map(|r| r.fraction_of_limit),
+                )
+                .filter(|_| limit.is_some() && Some(label.as_str()) != limit_label),
                 above_limit: match limit {
                     Some(l) if Some(label.as_str()) != limit_label => held
                         .iter()
