@@ -9,7 +9,7 @@ use motodyn_analysis::html::Page;
 use motodyn_analysis::plot::{Corner, Figure, Panel, Series};
 use motodyn_analysis::table::{Table, signal_unit};
 use motodyn_analysis::text::{TextTable, opt};
-use motodyn_control::closed_loop::{Clamps, ClosedLoopRun, run_with};
+use motodyn_control::closed_loop::{CapRuns, Clamps, ClosedLoopRun};
 use motodyn_control::lqr::Schedule;
 use motodyn_control::settings::MpcSettings;
 use motodyn_model::ModelKind;
@@ -386,21 +386,16 @@ impl Caps {
 
 /// One cap's run for a search: whether it holds, the run kept in `out` when it is
 /// the best or the smallest falling so far; a run that fails does not hold.
+/// The runs share what they have in common ([`CapRuns`]): each is the cap's own
+/// run from scratch, bit for bit.
 fn probe_cap(
-    scenario: &Scenario,
-    params: &motodyn_model::Params,
-    plant: ModelKind,
+    runs: &mut CapRuns<'_>,
     c: f64,
     out: &mut CapSearch,
     first_error: &mut Option<motodyn_control::ControlError>,
 ) -> motodyn_control::Result<bool> {
     out.runs += 1;
-    let r = match run_with(
-        scenario,
-        params,
-        plant,
-        &mut ControllerKind::FixedCap(c).build(),
-    ) {
+    let r = match runs.run(c) {
         Ok(r) => r,
         // No turn is the case's, not the cap's: every cap would say so.
         Err(e @ motodyn_control::ControlError::Linearize(_)) => return Err(e),
@@ -434,9 +429,10 @@ fn probe_cap(
 /// runs; the caps at or above the rider's largest demand are one run, the top's).
 /// "Holds" is not always monotone in the cap: near the near-fall bounds a
 /// lone cap can hold above caps that fall (case 20 of the envelope holds at 10-30
-/// and at 50 N m alone). So the bisection's answer is then tested against the two
-/// caps a scan at ten times the resolution would try next above it ([`GUARD`]);
-/// if one holds, the search goes on above it. `examples/cap_search_check.rs`
+/// and at 50 N m alone; case 65 of the wide envelope at 120-133 and 168-170).
+/// So the bisection's answer is then tested against the [`GUARD_REACH`] caps a
+/// scan at ten times the resolution would try next above it ([`GUARD`]); if one
+/// holds, the search goes on above it. `examples/cap_search_check.rs`
 /// counts, against the scan of a list, the cases where that is not enough.
 ///
 /// # Errors
@@ -448,6 +444,7 @@ pub fn search_cap_range(
     range: &CapRange,
 ) -> motodyn_control::Result<CapSearch> {
     let grid = range.grid();
+    let mut runs = CapRuns::new(scenario, params, plant)?;
     let mut out = CapSearch::default();
     let mut first_error = None;
     let mut known: Vec<Option<bool>> = vec![None; grid.len()];
@@ -475,7 +472,7 @@ pub fn search_cap_range(
             known[k] = Some(h);
             return Ok(h);
         }
-        let h = probe_cap(scenario, params, plant, grid[k], out, &mut first_error)?;
+        let h = probe_cap(&mut runs, grid[k], out, &mut first_error)?;
         known[k] = Some(h);
         Ok(h)
     };
@@ -494,7 +491,7 @@ pub fn search_cap_range(
             let step = GUARD as f64 * range.resolution;
             let base = ((grid[lo] - range.from) / step + 1e-9).floor();
             let mut island = None;
-            for k in 1..=2 {
+            for k in 1..=GUARD_REACH {
                 let cap = range.from + (base + f64::from(k)) * step;
                 let Some(j) = grid.iter().position(|&g| (g - cap).abs() < 1e-6 * step) else {
                     break;
@@ -521,6 +518,11 @@ pub fn search_cap_range(
 /// The guard's spacing, in resolutions: the caps a scan ten times coarser tries.
 pub const GUARD: usize = 10;
 
+/// How many of the guard's caps are tried above the bisection's answer: four
+/// reach 40 resolutions up, past the wide envelope's case 65 (an island 35 N m
+/// above the boundary at 1 N m).
+pub const GUARD_REACH: u32 = 4;
+
 /// Every cap of `caps` (N m) on `plant` with these parameters, as `motodyn mpc`
 /// and the campaigns' `best_cap` search them. A cap whose run fails (a
 /// simulation that diverges in a fall, most often) does not hold; it is listed
@@ -534,10 +536,11 @@ pub fn search_caps(
     plant: ModelKind,
     caps: &[f64],
 ) -> motodyn_control::Result<CapSearch> {
+    let mut runs = CapRuns::new(scenario, params, plant)?;
     let mut out = CapSearch::default();
     let mut first_error = None;
     for &c in caps {
-        probe_cap(scenario, params, plant, c, &mut out, &mut first_error)?;
+        probe_cap(&mut runs, c, &mut out, &mut first_error)?;
     }
     out.finish(first_error)
 }

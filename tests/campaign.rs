@@ -903,8 +903,12 @@ fn a_cap_range_is_searched_by_bisection_to_its_resolution() {
         "{best} vs {scan_best}"
     );
     assert_eq!(found.smallest_falling.as_ref().unwrap().0, best + 1.0);
-    // Top, bottom, log2(190) bisections, the guard's two probes.
-    assert!(found.runs <= 2 + 8 + 2, "{} runs", found.runs);
+    // Top, bottom, log2(190) bisections, the guard's probes.
+    assert!(
+        found.runs <= 2 + 8 + motodyn::mpc::GUARD_REACH as usize,
+        "{} runs",
+        found.runs
+    );
     let above = Caps::List(vec![best + 1.0])
         .search(&scenario, &p, ModelKind::S3)
         .unwrap();

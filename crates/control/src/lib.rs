@@ -49,7 +49,7 @@ pub mod sensing;
 pub mod settings;
 
 pub use baselines::{FixedCap, Rider};
-pub use closed_loop::{ClosedLoopRun, run, run_believing, run_with};
+pub use closed_loop::{CapRuns, ClosedLoopRun, run, run_believing, run_with};
 pub use controller::{Command, Controller, ControllerError, LoopContext, Observation};
 pub use ekf::Ekf;
 pub use error::{ControlError, Result};

@@ -2,6 +2,7 @@
 //! module here, so the test command links one test program, not one per file
 //! (`cargo test --release --test tests ekf::` runs those of tests/ekf.rs).
 
+mod caps;
 mod ekf;
 mod prediction;
 mod riccati;

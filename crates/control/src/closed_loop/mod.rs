@@ -18,9 +18,12 @@
 //! (read, estimate, decide, enforce, record, ride the period), finish (the
 //! verdict); the steps are in `steps.rs`.
 
+mod caps;
 mod outcome;
 mod plant;
 mod steps;
+
+pub use caps::CapRuns;
 
 pub use outcome::{Clamps, ClosedLoopRun, Sample, SolverStats};
 pub use plant::PlantLaw;

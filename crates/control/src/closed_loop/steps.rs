@@ -31,32 +31,36 @@ pub(super) fn run_on<P: Bike, C: Controller + ?Sized>(
 ) -> Result<ClosedLoopRun> {
     let mut run = Loop::prepare(scenario, plant, params, controller, knowledge)?;
     run.warm_up()?;
-    for _ in 0..run.n_steps {
-        if run.step()? == Flow::Ended {
-            break;
-        }
-    }
-    Ok(run.finish())
+    run.go()
 }
 
 /// Whether the run goes on after a control step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Flow {
+pub(super) enum Flow {
     /// The next control step follows.
     Continue,
     /// The bike fell (or the integrator returned nothing): the run ends.
     Ended,
 }
 
-/// A closed-loop run under way: what was prepared, the plant's state, what has
-/// been recorded.
-struct Loop<'a, 'k, P: Bike, C: Controller + ?Sized> {
+/// A closed-loop run under way: what was prepared, the controller, the
+/// estimator, and the run's [`State`].
+pub(super) struct Loop<'a, 'k, P: Bike, C: Controller + ?Sized> {
     scenario: &'a Scenario,
     plant: &'a P,
     truth: &'a Params,
     controller: &'a mut C,
     knowledge: Knowledge<'k>,
     started: Instant,
+    pub(super) s: State,
+}
+
+/// Everything of a run under way but the controller and the estimator: the
+/// prepared settings, the plant's state, what has been recorded. A copy taken
+/// before a control step resumes there ([`Loop::resume`]) with another
+/// controller whose commands so far would have been the same.
+#[derive(Debug, Clone)]
+pub(super) struct State {
     /// The controller's name, and its estimator's.
     name: String,
     estimator_name: String,
@@ -72,15 +76,17 @@ struct Loop<'a, 'k, P: Bike, C: Controller + ?Sized> {
     /// How long the estimator's sensors read before the run (s; 0 without).
     warm_up_time: f64,
     period: f64,
-    n_steps: usize,
+    pub(super) n_steps: usize,
+    /// Control steps done.
+    pub(super) k: usize,
     /// `(|tau_add| bound, its change per period)`.
     limits: (f64, f64),
     /// The plant's integrator settings over one period.
     settings: Settings,
     /// The input law of the current period: rider, lock, guard, the command.
-    law: PlantLaw,
+    pub(super) law: PlantLaw,
     // The plant's state.
-    t: f64,
+    pub(super) t: f64,
     x: SVector<f64, NX>,
     pose: [f64; 3],
     z: f64,
@@ -99,7 +105,7 @@ struct Loop<'a, 'k, P: Bike, C: Controller + ?Sized> {
 impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
     /// The plant's turn, the sensors, the controller's belief and period, the
     /// controller and the estimator reset, the integrator's settings.
-    fn prepare(
+    pub(super) fn prepare(
         scenario: &'a Scenario,
         (kind, plant): (ModelKind, &'a P),
         (truth, nominal): (&'a Params, &'a Params),
@@ -223,51 +229,87 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
             controller,
             knowledge,
             started,
-            name,
-            estimator_name,
-            information,
-            nominal_given_dx,
-            nominal_dx: nominal.magic_formula.dx,
-            suite,
-            sensors,
-            x: trim.x,
-            trim,
-            warm_up_time: warm_up,
-            period,
-            n_steps,
-            limits: (act.tau_add_max, act.tau_add_rate_max * period),
-            settings,
-            law,
-            t: 0.0,
-            pose: [0.0; 3],
-            z: 0.0,
-            steps_used: 0,
-            readings: Vec::new(),
-            last_estimate: None,
-            samples: Vec::new(),
-            fall_time: None,
-            step_times: Vec::with_capacity(n_steps),
-            estimator_times: Vec::new(),
-            solver: None,
-            clamps: Clamps::default(),
+            s: State {
+                name,
+                estimator_name,
+                information,
+                nominal_given_dx,
+                nominal_dx: nominal.magic_formula.dx,
+                suite,
+                sensors,
+                x: trim.x,
+                trim,
+                warm_up_time: warm_up,
+                period,
+                n_steps,
+                k: 0,
+                limits: (act.tau_add_max, act.tau_add_rate_max * period),
+                settings,
+                law,
+                t: 0.0,
+                pose: [0.0; 3],
+                z: 0.0,
+                steps_used: 0,
+                readings: Vec::new(),
+                last_estimate: None,
+                samples: Vec::new(),
+                fall_time: None,
+                step_times: Vec::with_capacity(n_steps),
+                estimator_times: Vec::new(),
+                solver: None,
+                clamps: Clamps::default(),
+            },
         })
     }
 
+    /// A run resumed from `state`, a copy of another run's taken before a
+    /// control step, with `controller` (whose reset the caller answers for)
+    /// reading the full state. The copy's recorded samples and the steps' count
+    /// go on; `compute_s` counts from here.
+    pub(super) fn resume(
+        scenario: &'a Scenario,
+        plant: &'a P,
+        truth: &'a Params,
+        controller: &'a mut C,
+        state: State,
+    ) -> Self {
+        Self {
+            scenario,
+            plant,
+            truth,
+            controller,
+            knowledge: Knowledge::FullState,
+            started: Instant::now(),
+            s: state,
+        }
+    }
+
+    /// The control steps from here to the run's end or a fall, and the verdict.
+    pub(super) fn go(mut self) -> Result<ClosedLoopRun> {
+        while self.s.k < self.s.n_steps {
+            if self.step()? == Flow::Ended {
+                break;
+            }
+        }
+        Ok(self.finish())
+    }
+
     /// The estimator's warm-up, when it reads sensors: see [`warm_up_estimator`].
-    fn warm_up(&mut self) -> Result<()> {
-        if let (Some(sim), Knowledge::Estimated(e)) = (self.sensors.as_mut(), &mut self.knowledge) {
-            let (plant, trim, rider) = (self.plant, &self.trim, &self.law.rider);
+    pub(super) fn warm_up(&mut self) -> Result<()> {
+        if let (Some(sim), Knowledge::Estimated(e)) = (self.s.sensors.as_mut(), &mut self.knowledge)
+        {
+            let (plant, trim, rider) = (self.plant, &self.s.trim, &self.s.law.rider);
             warm_up_estimator(
                 sim,
                 &mut **e,
                 plant,
                 trim,
                 rider,
-                self.period,
-                self.warm_up_time,
+                self.s.period,
+                self.s.warm_up_time,
             )
             .map_err(|(t, source)| ControlError::Estimator {
-                estimator: self.estimator_name.clone(),
+                estimator: self.s.estimator_name.clone(),
                 t,
                 source,
             })?;
@@ -275,40 +317,40 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
         Ok(())
     }
 
-    /// One control step at `self.t`: the readings released, the estimate, the
+    /// One control step at `self.s.t`: the readings released, the estimate, the
     /// controller's command checked and enforced, the sample recorded, the
     /// period ridden.
-    fn step(&mut self) -> Result<Flow> {
-        let t = self.t;
-        let demand = self.law.brake.demand(t);
-        self.readings.clear();
-        if let Some(s) = self.sensors.as_mut() {
-            s.release(t, &mut self.readings);
+    pub(super) fn step(&mut self) -> Result<Flow> {
+        let t = self.s.t;
+        let demand = self.s.law.brake.demand(t);
+        self.s.readings.clear();
+        if let Some(s) = self.s.sensors.as_mut() {
+            s.release(t, &mut self.s.readings);
         }
         let (estimate, tau_rider) = match &mut self.knowledge {
             Knowledge::FullState => (
-                Estimate::exact(self.x, self.z),
-                Some(self.law.rider.torque(&self.x, self.z)),
+                Estimate::exact(self.s.x, self.s.z),
+                Some(self.s.law.rider.torque(&self.s.x, self.s.z)),
             ),
             Knowledge::Estimated(e) => {
                 let fail = |source| ControlError::Estimator {
-                    estimator: self.estimator_name.clone(),
+                    estimator: self.s.estimator_name.clone(),
                     t,
                     source,
                 };
                 let started = Instant::now();
-                let est = e.update(t, &self.readings).map_err(fail)?;
-                self.estimator_times.push(started.elapsed().as_secs_f64());
+                let est = e.update(t, &self.s.readings).map_err(fail)?;
+                self.s.estimator_times.push(started.elapsed().as_secs_f64());
                 check_estimate(&est).map_err(|m| fail(m.into()))?;
                 (est, None)
             }
         };
         let recorded = matches!(self.knowledge, Knowledge::Estimated(_)).then_some(estimate);
-        self.last_estimate = recorded;
+        self.s.last_estimate = recorded;
         let obs = Observation {
             t,
             estimate,
-            readings: &self.readings,
+            readings: &self.s.readings,
             brake_demand: demand,
             tau_rider,
         };
@@ -317,15 +359,15 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
             .controller
             .step(&obs)
             .map_err(|source| ControlError::ControllerStep {
-                controller: self.name.clone(),
+                controller: self.s.name.clone(),
                 t,
                 source,
             })?;
-        self.step_times.push(start.elapsed().as_secs_f64());
+        self.s.step_times.push(start.elapsed().as_secs_f64());
         for (what, value) in [("trw", cmd.trw.unwrap_or(0.0)), ("tau_add", cmd.tau_add)] {
             if !value.is_finite() {
                 return Err(ControlError::BadCommand {
-                    controller: self.name.clone(),
+                    controller: self.s.name.clone(),
                     t,
                     what,
                     value,
@@ -333,7 +375,7 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
             }
         }
         if let Some(r) = cmd.solver {
-            let s = self.solver.get_or_insert_with(SolverStats::default);
+            let s = self.s.solver.get_or_insert_with(SolverStats::default);
             s.solve_times.push(r.solve_time);
             s.iterations.push(r.iterations);
             *s.statuses.entry(r.status.to_string()).or_insert(0) += 1;
@@ -342,30 +384,32 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
         let (trw_cmd, tau_add) = super::enforce(
             &cmd,
             demand,
-            self.law.tau_add,
-            self.limits,
-            &mut self.clamps,
+            self.s.law.tau_add,
+            self.s.limits,
+            &mut self.s.clamps,
         );
-        self.law.t0 = t;
-        self.law.z0 = self.z;
-        self.law.trw_cmd = trw_cmd;
-        self.law.tau_add = tau_add;
+        self.s.law.t0 = t;
+        self.s.law.z0 = self.s.z;
+        self.s.law.trw_cmd = trw_cmd;
+        self.s.law.tau_add = tau_add;
         self.record(t, recorded);
         let flow = self.ride()?;
-        self.t += self.period;
+        self.s.t += self.s.period;
+        self.s.k += 1;
         Ok(flow)
     }
 
-    /// The plant over the period from `self.t`, in segments ending at the
+    /// The plant over the period from `self.s.t`, in segments ending at the
     /// sensors' samples (one segment without sensors), each sample taken at
     /// its end. Offsets within the period, so that a period without samples is
     /// one segment of exactly `period` (the run is then bit for bit the one
     /// without sensors). A fall is recorded at its time and ends the run.
     fn ride(&mut self) -> Result<Flow> {
-        let (t, period) = (self.t, self.period);
+        let (t, period) = (self.s.t, self.s.period);
         let mut off = 0.0;
         loop {
             let due = self
+                .s
                 .sensors
                 .as_ref()
                 .and_then(SensorSim::next_sample)
@@ -373,21 +417,22 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
             let end = due.map_or(period, |(ts, _)| (ts - t).min(period));
             if end > off + 1e-12 {
                 let tc = t + off;
-                self.law.t0 = tc;
-                self.law.z0 = self.z;
+                self.s.law.t0 = tc;
+                self.s.law.z0 = self.s.z;
                 // One step budget for the whole run, not one per segment.
                 let seg = Settings {
                     t_end: end - off,
                     output_dt: end - off,
                     max_steps: self
+                        .s
                         .settings
                         .max_steps
-                        .saturating_sub(self.steps_used)
+                        .saturating_sub(self.s.steps_used)
                         .max(1),
-                    ..self.settings.clone()
+                    ..self.s.settings.clone()
                 };
-                let tr =
-                    simulate(self.plant, &self.x, self.pose, &self.law, &seg).map_err(|e| {
+                let tr = simulate(self.plant, &self.s.x, self.s.pose, &self.s.law, &seg).map_err(
+                    |e| {
                         // The run's time, and the run's whole step budget.
                         let source = match e.later_by(tc) {
                             ModelError::StepBudget {
@@ -395,46 +440,50 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
                             } => ModelError::StepBudget {
                                 model,
                                 time,
-                                steps: self.settings.max_steps,
+                                steps: self.s.settings.max_steps,
                                 state,
                             },
                             other => other,
                         };
                         ControlError::Plant {
                             t,
-                            roll_deg: self.x[PHI].abs().to_degrees(),
-                            off_turn_deg: (self.x[PHI] - self.trim.roll).abs().to_degrees(),
+                            roll_deg: self.s.x[PHI].abs().to_degrees(),
+                            off_turn_deg: (self.s.x[PHI] - self.s.trim.roll).abs().to_degrees(),
                             source,
                         }
-                    })?;
-                self.steps_used += tr.stats.accepted + tr.stats.rejected;
+                    },
+                )?;
+                self.s.steps_used += tr.stats.accepted + tr.stats.rejected;
                 let (Some(xe), Some(pe), Some(ze)) =
                     (tr.x.last(), tr.pose.last(), tr.internal.last())
                 else {
                     return Ok(Flow::Ended);
                 };
-                self.x = *xe;
-                self.pose = *pe;
-                self.z = ze[0];
-                if self.law.wheels0.is_some() {
-                    self.law.wheels0 = Some([ze[1], ze[2]]);
+                self.s.x = *xe;
+                self.s.pose = *pe;
+                self.s.z = ze[0];
+                if self.s.law.wheels0.is_some() {
+                    self.s.law.wheels0 = Some([ze[1], ze[2]]);
                 }
                 if let Outcome::Fell { t: tf } = tr.outcome {
-                    self.fall_time = Some(tc + tf);
-                    self.record(tc + tf, self.last_estimate);
+                    self.s.fall_time = Some(tc + tf);
+                    self.record(tc + tf, self.s.last_estimate);
                     return Ok(Flow::Ended);
                 }
                 off = end;
             }
-            match (due, self.sensors.as_mut()) {
+            match (due, self.s.sensors.as_mut()) {
                 (Some((ts, which)), Some(sim)) => {
-                    let u = self.law.input(t + off - self.law.t0, &self.x, &[self.z]);
+                    let u = self
+                        .s
+                        .law
+                        .input(t + off - self.s.law.t0, &self.s.x, &[self.s.z]);
                     let at = AtSample {
-                        x: self.x,
-                        dx: self.plant.rhs(&self.x, &u),
-                        wheel_angles: self.law.wheels0.unwrap_or([0.0; 2]),
+                        x: self.s.x,
+                        dx: self.plant.rhs(&self.s.x, &u),
+                        wheel_angles: self.s.law.wheels0.unwrap_or([0.0; 2]),
                         trw: u[TRW],
-                        tau_add: self.law.tau_add,
+                        tau_add: self.s.law.tau_add,
                     };
                     sim.sample(which, ts, &at);
                 }
@@ -445,13 +494,13 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
 
     /// A sample of the plant as it is now, at time `t`, under the current law.
     fn record(&mut self, t: f64, estimate: Option<Estimate>) {
-        let (x, law) = (&self.x, &self.law);
-        let u = law.input(t - law.t0, x, &[self.z]);
-        self.samples.push(Sample {
+        let (x, law) = (&self.s.x, &self.s.law);
+        let u = law.input(t - law.t0, x, &[self.s.z]);
+        self.s.samples.push(Sample {
             t,
             x: *x,
-            pose: self.pose,
-            z: self.z,
+            pose: self.s.pose,
+            z: self.s.z,
             trw_demand: law.brake.demand(t),
             trw_applied: u[TRW],
             tau_add: law.tau_add,
@@ -463,15 +512,15 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
 
     /// The last sample (unless it fell) and the verdict: the roll's largest
     /// and final deviation from the turn's, a near fall.
-    fn finish(mut self) -> ClosedLoopRun {
-        if self.fall_time.is_none() {
-            self.record(self.t, self.last_estimate);
+    pub(super) fn finish(mut self) -> ClosedLoopRun {
+        if self.s.fall_time.is_none() {
+            self.record(self.s.t, self.s.last_estimate);
         }
-        let roll = self.trim.roll;
+        let roll = self.s.trim.roll;
         let off = |s: &Sample| (s.x[PHI] - roll).abs();
-        let max_roll_deviation = self.samples.iter().map(off).fold(0.0, f64::max);
-        let end_roll_deviation = self.samples.last().map_or(0.0, off);
-        let near_fall = self.fall_time.is_none()
+        let max_roll_deviation = self.s.samples.iter().map(off).fold(0.0, f64::max);
+        let end_roll_deviation = self.s.samples.last().map_or(0.0, off);
+        let near_fall = self.s.fall_time.is_none()
             && (max_roll_deviation > self.scenario.run.max_roll_deviation
                 || end_roll_deviation > motodyn_model::scenario::NEAR_FALL_END_BAND);
         ClosedLoopRun {
@@ -480,22 +529,22 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
             end_roll_deviation,
             near_fall,
             plant: self.plant.name(),
-            controller: self.name,
-            trim: self.trim,
+            controller: self.s.name,
+            trim: self.s.trim,
             nominal: self.scenario.nominal_label(),
             nominal_road_friction: self.scenario.nominal_road_friction()
-                * (self.nominal_dx / self.nominal_given_dx),
-            information: self.information,
-            estimator: self.estimator_name,
-            true_friction_scale: self.truth.magic_formula.dx / self.nominal_dx,
-            sensors: self.suite,
-            period: self.period,
-            samples: self.samples,
-            fall_time: self.fall_time,
-            step_times: self.step_times,
-            estimator_times: self.estimator_times,
-            solver: self.solver,
-            clamps: self.clamps,
+                * (self.s.nominal_dx / self.s.nominal_given_dx),
+            information: self.s.information,
+            estimator: self.s.estimator_name,
+            true_friction_scale: self.truth.magic_formula.dx / self.s.nominal_dx,
+            sensors: self.s.suite,
+            period: self.s.period,
+            samples: self.s.samples,
+            fall_time: self.s.fall_time,
+            step_times: self.s.step_times,
+            estimator_times: self.s.estimator_times,
+            solver: self.s.solver,
+            clamps: self.s.clamps,
             compute_s: self.started.elapsed().as_secs_f64(),
         }
     }

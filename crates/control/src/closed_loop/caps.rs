@@ -1,0 +1,163 @@
+//! Many constant caps on one case, each run resumed where it parts from the
+//! others: a best-cap search runs ten to thirty caps on the same plant, turn and
+//! brake, and until the rider's demand first exceeds a cap, that cap's commands
+//! are the demand itself, the same for every larger cap.
+//!
+//! So a cap's run is, bit for bit, any larger cap's run up to the first control
+//! step at which the demand exceeds it. [`CapRuns`] keeps a copy of the run's
+//! state at each control step where the demand reaches a new low (the steps at
+//! which some cap first clips, and the first step, which spares the trims), taken
+//! from any run that got there on the demand alone, and starts each cap from the
+//! latest copy that is still its own. On the lowside (braking from 5 s of a 10 s
+//! run) that spares at least half of every run after the first.
+
+use super::outcome::ClosedLoopRun;
+use super::steps::{Flow, Loop, State};
+use crate::baselines::FixedCap;
+use crate::error::{ControlError, Result};
+use crate::estimator::Knowledge;
+use motodyn_model::scenario::Scenario;
+use motodyn_model::{Bike, ModelKind, Params, S, S2, S3};
+
+/// The plant of the runs, built once.
+enum Plant {
+    S3(S3),
+    S(S),
+    S2(S2),
+}
+
+/// A copy of the run on the demand alone before control step `k`; valid for
+/// every cap at or above `-min_before` (the least demand of the steps before).
+struct Fork {
+    k: usize,
+    min_before: f64,
+    state: State,
+}
+
+/// Constant-cap runs ([`FixedCap`] with the full state) of one scenario and
+/// plant, sharing what they have in common; each [`CapRuns::run`] returns what
+/// [`run_with`](super::run_with) with that cap returns.
+pub struct CapRuns<'s> {
+    scenario: &'s Scenario,
+    truth: Params,
+    nominal: Params,
+    kind: ModelKind,
+    plant: Plant,
+    forks: Vec<Fork>,
+}
+
+impl<'s> CapRuns<'s> {
+    /// The runs of `scenario` on `plant` with these plant parameters (the
+    /// controller's nominal ones as [`run_with`](super::run_with) makes them).
+    ///
+    /// # Errors
+    /// Bad parameters; a plant that is not S3, S or S2.
+    pub fn new(scenario: &'s Scenario, params: &Params, plant: ModelKind) -> Result<Self> {
+        let nominal = scenario.nominal_params(params)?;
+        let p = params.clone();
+        let model = match plant {
+            ModelKind::S3 => Plant::S3(S3::new(p)?),
+            ModelKind::S => Plant::S(S::new(p)?),
+            ModelKind::S2 => Plant::S2(S2::new(p)?),
+            _ => {
+                return Err(ControlError::InvalidSetting {
+                    field: "plant",
+                    value: f64::NAN,
+                    rule: "the plant must be s3, s or s2",
+                });
+            }
+        };
+        Ok(Self {
+            scenario,
+            truth: params.clone(),
+            nominal,
+            kind: plant,
+            plant: model,
+            forks: Vec::new(),
+        })
+    }
+
+    /// The run with the brake capped at `cap` (N m).
+    ///
+    /// # Errors
+    /// As [`run_with`](super::run_with) with [`FixedCap`]`{ cap }`.
+    pub fn run(&mut self, cap: f64) -> Result<ClosedLoopRun> {
+        let (scenario, truth, nominal, kind) =
+            (self.scenario, &self.truth, &self.nominal, self.kind);
+        let forks = &mut self.forks;
+        match &self.plant {
+            Plant::S3(m) => run_cap(scenario, (kind, m), (truth, nominal), forks, cap),
+            Plant::S(m) => run_cap(scenario, (kind, m), (truth, nominal), forks, cap),
+            Plant::S2(m) => run_cap(scenario, (kind, m), (truth, nominal), forks, cap),
+        }
+    }
+
+    /// The copies kept (for tests and accounting).
+    pub fn forks(&self) -> usize {
+        self.forks.len()
+    }
+}
+
+/// One cap's run: from the latest copy valid for it, or prepared afresh; copies
+/// taken on the way while its commands are still the demand's.
+fn run_cap<P: Bike>(
+    scenario: &Scenario,
+    (kind, plant): (ModelKind, &P),
+    (truth, nominal): (&Params, &Params),
+    forks: &mut Vec<Fork>,
+    cap: f64,
+) -> Result<ClosedLoopRun> {
+    let mut controller = FixedCap { cap };
+    if !cap.is_finite() {
+        // FixedCap's own reset says so; a copy is resumed without a reset.
+        let mut run = Loop::prepare(
+            scenario,
+            (kind, plant),
+            (truth, nominal),
+            &mut controller,
+            Knowledge::FullState,
+        )?;
+        run.warm_up()?;
+        return run.go();
+    }
+    let level = -cap.abs();
+    let from = forks.iter().rev().find(|f| f.min_before >= level);
+    let (mut min_before, mut run) = match from {
+        Some(f) => (
+            f.min_before,
+            Loop::resume(scenario, plant, truth, &mut controller, f.state.clone()),
+        ),
+        None => {
+            let mut run = Loop::prepare(
+                scenario,
+                (kind, plant),
+                (truth, nominal),
+                &mut controller,
+                Knowledge::FullState,
+            )?;
+            run.warm_up()?;
+            (f64::INFINITY, run)
+        }
+    };
+    while run.s.k < run.s.n_steps {
+        let demand = run.s.law.brake.demand(run.s.t);
+        // Every command so far was the demand: this state is every cap's down to
+        // `-min_before`; a new low is where some of them first clip.
+        if min_before >= level && demand < min_before && !forks.iter().any(|f| f.k == run.s.k) {
+            let at = forks.partition_point(|f| f.k < run.s.k);
+            forks.insert(
+                at,
+                Fork {
+                    k: run.s.k,
+                    min_before,
+                    state: run.s.clone(),
+                },
+            );
+        }
+        min_before = min_before.min(demand);
+        if run.step()? == Flow::Ended {
+            break;
+        }
+    }
+    Ok(run.finish())
+}
