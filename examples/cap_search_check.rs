@@ -13,7 +13,8 @@
 
 use anyhow::{Context, Result, bail};
 use motodyn::campaign::{Campaign, CampaignController};
-use motodyn::mpc::{Caps, search_caps};
+use motodyn::mpc::Caps;
+use motodyn_control::CapRuns;
 use rayon::prelude::*;
 
 struct Check {
@@ -71,9 +72,11 @@ fn main() -> Result<()> {
             let plant = c.file.plants[p];
             let (s, truth) = (&setup.scenario, &setup.plant);
             let mut held = Vec::new();
+            // Each cap's run as alone (CapRuns: bit for bit), sharing their start.
+            let mut runs = CapRuns::new(s, truth, plant)?;
             for &cap in &list {
-                match search_caps(s, truth, plant, &[cap]) {
-                    Ok(f) => held.push(f.best.is_some()),
+                match runs.run(cap) {
+                    Ok(r) => held.push(r.held()),
                     // No steady turn: no cap to search.
                     Err(motodyn_control::ControlError::Linearize(_)) => return Ok(None),
                     Err(_) => held.push(false),

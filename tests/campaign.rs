@@ -544,6 +544,15 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
     assert_eq!(setup.nominal, Params::default());
     let labels: Vec<&str> = honest.controllers.iter().map(|(l, _)| l.as_str()).collect();
     assert_eq!(labels, ["rider", "best_cap", "mpc_oracle", "mpc_ekf"]);
+    // The training design: the wide campaign's axes and ranges, none of its
+    // cases (another seed), so that what is chosen on it is judged elsewhere.
+    let train = Campaign::load("campaigns/lowside-wide-train.toml").unwrap();
+    assert_eq!(train.cases.len(), 200);
+    assert_eq!(train.axis_paths(), wide.axis_paths());
+    assert_eq!(train.file.axes, wide.file.axes);
+    for c in &train.cases {
+        assert!(!wide.cases.contains(c) && !honest.cases.contains(c));
+    }
 }
 
 /// Six cases of the shipped envelope campaign (one without a turn, one per
@@ -979,4 +988,50 @@ fn caps_at_or_above_the_largest_demand_are_one_run() {
     // Without the shortcut the wide grid's bisection would spend about
     // log2(1500 / 300) ~ 2 more runs above the peak.
     assert!(wide.runs <= 2 + 9 + 2, "{} runs", wide.runs);
+}
+
+#[test]
+fn a_controller_is_held_to_the_riders_speed_drop_where_the_rider_holds() {
+    // A gentle turn the rider holds with the full brake: a cap at the brake's
+    // peak lets the demand through (the same speed drop, to the command held
+    // over each period); a cap of 70 N m takes some of it away.
+    let text = r#"
+name = "gentle"
+scenario = "lowside"
+plants = ["s"]
+[[controllers]]
+kind = "rider"
+[[controllers]]
+kind = "fixed_cap"
+caps = [70.0, 300.0]
+[[axes]]
+path = "turn.speed"
+values = [20.0]
+[[axes]]
+path = "turn.roll"
+values = [-0.2617993877991494]
+[[axes]]
+path = "brake.peak"
+values = [300.0]
+[[axes]]
+path = "run.t_end"
+values = [7.0]
+[design]
+kind = "grid"
+"#;
+    let c = Campaign::from_toml_str(text, "gentle.toml", Some(Path::new("."))).unwrap();
+    let rows = run_case(&c, 0).unwrap();
+    assert!(rows.iter().all(|r| r.held()), "{rows:?}");
+    let s = summary::summarize(&c, &rows);
+    let by = |l: &str| s.controllers.iter().find(|c| c.controller == l).unwrap();
+    assert!(by("rider").against_rider.is_none());
+    let (low, full) = (
+        by("fixed_cap_70").against_rider.unwrap(),
+        by("fixed_cap_300").against_rider.unwrap(),
+    );
+    assert_eq!((low.rider_holds, low.not_held, low.at_least_098), (1, 0, 0));
+    assert!(low.median_ratio.unwrap() < 0.9, "{low:?}");
+    assert_eq!((full.rider_holds, full.at_least_098), (1, 1));
+    assert!((full.median_ratio.unwrap() - 1.0).abs() < 0.02, "{full:?}");
+    assert!(summary::summary_table(&s).contains("where the rider alone holds (1 cases)"));
 }

@@ -100,6 +100,54 @@ pub struct ControllerSummary {
     /// the reference holds; "cap" there means the reference): null without a
     /// reference, and for the reference itself.
     pub against_reference: Option<AgainstBestCap>,
+    /// Against the rider alone where the rider holds: the speed its braking
+    /// took off against the rider's (null without a rider, and for the rider).
+    #[serde(default)]
+    pub against_rider: Option<AgainstRider>,
+}
+
+/// A controller's speed drop against the rider's, where the rider alone holds:
+/// an active-safety system that brakes less than the rider where the rider
+/// needs no help lengthens the stop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AgainstRider {
+    /// Cases where the rider alone holds (with a speed drop).
+    pub rider_holds: usize,
+    /// Of those, cases where this controller falls, nearly falls or fails.
+    pub not_held: usize,
+    /// Of those, cases where its speed drop is at least 0.98 of the rider's.
+    pub at_least_098: usize,
+    /// Its speed drop over the rider's, median over the cases both hold.
+    pub median_ratio: Option<f64>,
+}
+
+/// `mine` against the rider's rows: [`AgainstRider`].
+fn against_rider(mine: &BTreeMap<usize, &Row>, rider: &BTreeMap<usize, &Row>) -> AgainstRider {
+    let holds: Vec<(&Row, f64)> = rider
+        .values()
+        .filter(|r| r.held())
+        .filter_map(|r| r.speed_drop_mps.filter(|d| *d > 0.0).map(|d| (*r, d)))
+        .collect();
+    let mut ratios = Vec::new();
+    let mut not_held = 0;
+    for (r, d) in &holds {
+        match mine.get(&r.case) {
+            Some(m) if m.held() => {
+                if let Some(x) = m.speed_drop_mps {
+                    ratios.push(x / d);
+                }
+            }
+            _ => not_held += 1,
+        }
+    }
+    let at_least_098 = ratios.iter().filter(|q| **q >= 0.98).count();
+    ratios.sort_by(f64::total_cmp);
+    AgainstRider {
+        rider_holds: holds.len(),
+        not_held,
+        at_least_098,
+        median_ratio: (!ratios.is_empty()).then(|| quantile(&ratios, 0.5)),
+    }
 }
 
 /// The limit's solves over the campaign.
@@ -509,6 +557,9 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                     .as_ref()
                     .filter(|(r, _)| r != *label)
                     .map(|(_, m)| against(mine, m, false)),
+                against_rider: rider
+                    .filter(|_| label.as_str() != "rider")
+                    .map(|r| against_rider(mine, r)),
             });
         }
         for (i, a) in labels.iter().enumerate() {
@@ -646,6 +697,20 @@ pub fn summary_table(s: &Summary) -> String {
                 e.worst_roll_error_max_deg,
                 e.friction_within_10_percent,
                 e.slip_runs
+            ));
+        }
+    }
+    for c in &s.controllers {
+        if let Some(a) = c.against_rider.filter(|a| a.rider_holds > 0) {
+            out.push_str(&format!(
+                "{} {}: where the rider alone holds ({} cases): speed drop >= 0.98 of the rider's in {}, \
+                 median {} of it; falls, near falls or errors in {}\n",
+                c.plant,
+                c.controller,
+                a.rider_holds,
+                a.at_least_098,
+                a.median_ratio.map_or("-".into(), |m| format!("{m:.3}")),
+                a.not_held
             ));
         }
     }
