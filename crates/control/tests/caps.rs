@@ -64,10 +64,12 @@ fn a_cap_that_is_not_a_number_is_refused_as_alone() {
     let params = s.load_params().unwrap();
     let mut runs = CapRuns::new(&s, &params, ModelKind::S3).unwrap();
     runs.run(70.0).unwrap();
-    let e = runs.run(f64::NAN).unwrap_err();
-    assert!(
-        matches!(&e, ControlError::ControllerReset { controller, .. } if controller == "fixed_cap"),
-        "{e}"
-    );
+    for cap in [f64::NAN, f64::INFINITY] {
+        let e = runs.run(cap).unwrap_err();
+        assert!(
+            matches!(&e, ControlError::ControllerReset { controller, .. } if controller == "fixed_cap"),
+            "{cap}: {e}"
+        );
+    }
     assert!(CapRuns::new(&s, &params, ModelKind::S1).is_err());
 }

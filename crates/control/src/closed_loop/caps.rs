@@ -108,20 +108,12 @@ fn run_cap<P: Bike>(
     cap: f64,
 ) -> Result<ClosedLoopRun> {
     let mut controller = FixedCap { cap };
-    if !cap.is_finite() {
-        // FixedCap's own reset says so; a copy is resumed without a reset.
-        let mut run = Loop::prepare(
-            scenario,
-            (kind, plant),
-            (truth, nominal),
-            &mut controller,
-            Knowledge::FullState,
-        )?;
-        run.warm_up()?;
-        return run.go();
-    }
     let level = -cap.abs();
-    let from = forks.iter().rev().find(|f| f.min_before >= level);
+    // A cap that is not finite is never resumed: FixedCap's reset refuses it.
+    let from = forks
+        .iter()
+        .rev()
+        .find(|f| cap.is_finite() && f.min_before >= level);
     let (mut min_before, mut run) = match from {
         Some(f) => (
             f.min_before,
