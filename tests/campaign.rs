@@ -553,6 +553,25 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
     for c in &train.cases {
         assert!(!wide.cases.contains(c) && !honest.cases.contains(c));
     }
+    // And the honest one's: the wide honest campaign's axes, controllers and
+    // belief on the training design's speed, roll and brake.
+    let honest_train = Campaign::load("campaigns/lowside-wide-honest-train.toml").unwrap();
+    assert_eq!(honest_train.cases.len(), 200);
+    assert_eq!(honest_train.file.axes, honest.file.axes);
+    let train_labels: Vec<&str> = honest_train
+        .controllers
+        .iter()
+        .map(|(l, _)| l.as_str())
+        .collect();
+    assert_eq!(train_labels, labels);
+    for c in &honest_train.cases {
+        assert!(!honest.cases.contains(c));
+    }
+    assert_eq!(
+        honest_train.case(0).unwrap().nominal,
+        Params::default(),
+        "the training design's honest controllers believe 1.0 too"
+    );
 }
 
 /// Six cases of the shipped envelope campaign (one without a turn, one per
