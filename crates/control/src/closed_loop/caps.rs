@@ -11,7 +11,7 @@
 //! latest copy that is still its own. On the lowside (braking from 5 s of a 10 s
 //! run) that spares at least half of every run after the first.
 
-use super::outcome::ClosedLoopRun;
+use super::outcome::{ClosedLoopRun, Sample};
 use super::steps::{Flow, Loop, State};
 use crate::baselines::FixedCap;
 use crate::error::{ControlError, Result};
@@ -28,9 +28,13 @@ enum Plant {
 
 /// A copy of the run on the demand alone before control step `k`; valid for
 /// every cap at or above `-min_before` (the least demand of the steps before).
+/// Its recorded samples are the first `samples` of [`CapRuns`]'s path (the
+/// copy's own `samples` is left empty): every run on the demand alone records
+/// the same ones, so they are kept once.
 struct Fork {
     k: usize,
     min_before: f64,
+    samples: usize,
     state: State,
 }
 
@@ -44,6 +48,8 @@ pub struct CapRuns<'s> {
     kind: ModelKind,
     plant: Plant,
     forks: Vec<Fork>,
+    /// The samples of the run on the demand alone, as far as a copy needs them.
+    path: Vec<Sample>,
 }
 
 impl<'s> CapRuns<'s> {
@@ -74,6 +80,7 @@ impl<'s> CapRuns<'s> {
             kind: plant,
             plant: model,
             forks: Vec::new(),
+            path: Vec::new(),
         })
     }
 
@@ -84,11 +91,11 @@ impl<'s> CapRuns<'s> {
     pub fn run(&mut self, cap: f64) -> Result<ClosedLoopRun> {
         let (scenario, truth, nominal, kind) =
             (self.scenario, &self.truth, &self.nominal, self.kind);
-        let forks = &mut self.forks;
+        let kept = (&mut self.forks, &mut self.path);
         match &self.plant {
-            Plant::S3(m) => run_cap(scenario, (kind, m), (truth, nominal), forks, cap),
-            Plant::S(m) => run_cap(scenario, (kind, m), (truth, nominal), forks, cap),
-            Plant::S2(m) => run_cap(scenario, (kind, m), (truth, nominal), forks, cap),
+            Plant::S3(m) => run_cap(scenario, (kind, m), (truth, nominal), kept, cap),
+            Plant::S(m) => run_cap(scenario, (kind, m), (truth, nominal), kept, cap),
+            Plant::S2(m) => run_cap(scenario, (kind, m), (truth, nominal), kept, cap),
         }
     }
 
@@ -104,7 +111,7 @@ fn run_cap<P: Bike>(
     scenario: &Scenario,
     (kind, plant): (ModelKind, &P),
     (truth, nominal): (&Params, &Params),
-    forks: &mut Vec<Fork>,
+    (forks, path): (&mut Vec<Fork>, &mut Vec<Sample>),
     cap: f64,
 ) -> Result<ClosedLoopRun> {
     let mut controller = FixedCap { cap };
@@ -115,10 +122,14 @@ fn run_cap<P: Bike>(
         .rev()
         .find(|f| cap.is_finite() && f.min_before >= level);
     let (mut min_before, mut run) = match from {
-        Some(f) => (
-            f.min_before,
-            Loop::resume(scenario, plant, truth, &mut controller, f.state.clone()),
-        ),
+        Some(f) => {
+            let mut state = f.state.clone();
+            state.samples = path[..f.samples].to_vec();
+            (
+                f.min_before,
+                Loop::resume(scenario, plant, truth, &mut controller, state),
+            )
+        }
         None => {
             let mut run = Loop::prepare(
                 scenario,
@@ -137,12 +148,20 @@ fn run_cap<P: Bike>(
         // `-min_before`; a new low is where some of them first clip.
         if min_before >= level && demand < min_before && !forks.iter().any(|f| f.k == run.s.k) {
             let at = forks.partition_point(|f| f.k < run.s.k);
+            // The copy without its samples; the path gets those it lacks.
+            let samples = std::mem::take(&mut run.s.samples);
+            let state = run.s.clone();
+            if path.len() < samples.len() {
+                path.extend_from_slice(&samples[path.len()..]);
+            }
+            run.s.samples = samples;
             forks.insert(
                 at,
                 Fork {
                     k: run.s.k,
                     min_before,
-                    state: run.s.clone(),
+                    samples: run.s.samples.len(),
+                    state,
                 },
             );
         }

@@ -94,7 +94,7 @@ pub(super) struct State {
     // What is recorded.
     readings: Vec<Reading>,
     last_estimate: Option<Estimate>,
-    samples: Vec<Sample>,
+    pub(super) samples: Vec<Sample>,
     fall_time: Option<f64>,
     step_times: Vec<f64>,
     estimator_times: Vec<f64>,
