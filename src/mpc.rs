@@ -71,6 +71,17 @@ pub struct RunSummary {
     /// No fall, but the roll left the turn's by more than `run.max_roll_deviation`
     /// or did not come back within 5 deg of it by the end.
     pub near_fall: bool,
+    /// How it slid, if it kept its roll but lost its grip: `sideslip` or
+    /// `front_past_peak` (null if it did not).
+    #[serde(default)]
+    pub slide: Option<String>,
+    /// When it first slid (s).
+    #[serde(default)]
+    pub slide_time_s: Option<f64>,
+    /// The largest sideslip of the rear frame beyond the turn's own,
+    /// `atan(|y1 - y1(0)| / x1(0))` (deg).
+    #[serde(default)]
+    pub peak_sideslip_deg: f64,
     /// Largest |phi - the turn's roll| (deg).
     pub max_roll_deviation_deg: f64,
     /// |phi - the turn's roll| at the end (deg).
@@ -227,6 +238,9 @@ pub fn summarize(
         estimate: estimate_summary(r),
         fall_time_s: r.fall_time,
         near_fall: r.near_fall,
+        slide: r.slide.map(|s| s.kind.name().to_string()),
+        slide_time_s: r.slide.map(|s| s.time),
+        peak_sideslip_deg: r.peak_sideslip.to_degrees(),
         max_roll_deviation_deg: r.max_roll_deviation.to_degrees(),
         end_roll_deviation_deg: r.end_roll_deviation.to_degrees(),
         peak_abs_phi_deg: r.peak(|s| s.x[PHI]).to_degrees(),

@@ -245,8 +245,10 @@ fn limit_on(
     starts: &[(String, &ClosedLoopRun)],
     opts: &OptimalOptions,
 ) -> Result<(LimitSummary, ClosedLoopRun)> {
+    // The loop's verdict and the limit share the slide rule.
     let limit_settings = LimitSettings {
         substeps: opts.substeps,
+        max_sideslip: scenario.run.max_sideslip,
         ..Default::default()
     };
     let truth = truth.clone();

@@ -306,6 +306,7 @@ pub fn headline_table(entries: &[Entry], limits: &[LimitStudy]) -> String {
             (_, None) | (None, _) => "-".to_string(),
             _ if s.fall_time_s.is_some() => "0 (fell)".into(),
             _ if s.near_fall => "0 (near fall)".into(),
+            _ if s.slide.is_some() => "0 (slid)".into(),
             (Some(d), Some(l)) => format!("{:.3}", d / l),
         };
         let (name, knew) = match kept {
@@ -340,7 +341,7 @@ pub fn headline_table(entries: &[Entry], limits: &[LimitStudy]) -> String {
         ));
     }
     t.push_str(&format!(
-        "\nThe brake ratio is the brake impulse let through over the rider's over {:.1}-{:.1} s; the speed drop is the forward speed at the start of braking minus at the end (or the fall), and \"of the limit\" that over the limit's (a fall or near fall counts 0); the fixed cap is the largest of 10, 20, ..., 200 N m that holds. Written by `cargo run --release --example results -- --write`",
+        "\nThe brake ratio is the brake impulse let through over the rider's over {:.1}-{:.1} s; the speed drop is the forward speed at the start of braking minus at the end (or the fall), and \"of the limit\" that over the limit's (a fall, near fall or slide counts 0); the fixed cap is the largest of 10, 20, ..., 200 N m that holds. Written by `cargo run --release --example results -- --write`",
         BRAKE_WINDOW.0, BRAKE_WINDOW.1
     ));
     for l in limits {
@@ -538,11 +539,12 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
     let against = |b: &Option<crate::campaign::summary::AgainstBestCap>| {
         b.as_ref().map_or("-".into(), |b| {
             format!(
-                "{} / {}, {} falls ({} near)",
+                "{} / {}, {} falls ({} near, {} slides)",
                 b.at_least_best_cap,
                 b.feasible,
                 b.falls_where_a_cap_holds,
-                b.near_falls_where_a_cap_holds
+                b.near_falls_where_a_cap_holds,
+                b.slides_where_a_cap_holds
             )
         })
     };
@@ -550,12 +552,12 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
     let reference = s.reference.is_some();
     // With a limit: each controller's speed drop over the limit's.
     let limit = s.controllers.iter().any(|c| c.limit_solves.is_some());
-    t.push_str("| plant | controller | what it knew | falls (before braking) | near falls | no turn | errors | brake ratio med / p10 / min | vs best cap |");
+    t.push_str("| plant | controller | what it knew | falls (before braking) | near falls | slides | no turn | errors | brake ratio med / p10 / min | vs best cap |");
     if limit {
         t.push_str(" speed drop med / p10 / min [m/s] | of the limit med / p10 / min |");
     }
     t.push_str(if reference { " vs reference |\n" } else { "\n" });
-    t.push_str("| --- | --- | --- | --- | ---: | ---: | ---: | --- | --- |");
+    t.push_str("| --- | --- | --- | --- | ---: | ---: | ---: | ---: | --- | --- |");
     if limit {
         t.push_str(" --- | --- |");
     }
@@ -563,13 +565,14 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
     for c in &s.controllers {
         let o = |k: &str| c.outcomes.get(k).copied().unwrap_or(0);
         t.push_str(&format!(
-            "| {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} |",
             c.plant,
             c.controller,
             knew(c),
             c.falls,
             c.falls_before_braking,
             c.near_falls,
+            c.slides,
             o("no_turn"),
             o("error"),
             c.brake_ratio.map_or("-".into(), |r| format!(

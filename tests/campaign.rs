@@ -1054,3 +1054,70 @@ kind = "grid"
     assert!((full.median_ratio.unwrap() - 1.0).abs() < 0.02, "{full:?}");
     assert!(summary::summary_table(&s).contains("where the rider alone holds (1 cases)"));
 }
+
+#[test]
+fn a_run_that_keeps_its_roll_but_slides_is_a_slide_and_no_cap_that_slides_is_best() {
+    // Two cases of the training design (campaigns/lowside-wide-train.toml) where
+    // the rider alone keeps the roll within its band, so that a verdict on the
+    // roll alone says "held": in case 25 the rear slides out (a lateral speed
+    // of 10 m/s at 35 m/s), in case 21 the front tyre passes its peak slip
+    // angle. The best cap is the largest that neither falls nor slides.
+    let case = |speed: f64, roll: f64, mu: f64, peak: f64, ramp: f64| {
+        format!(
+            r#"
+name = "slides"
+scenario = "lowside"
+plants = ["s"]
+[[controllers]]
+kind = "rider"
+[[controllers]]
+kind = "best_cap"
+caps = {{ from = 10.0, to = 1500.0, resolution = 1.0 }}
+[[axes]]
+path = "turn.speed"
+values = [{speed}]
+[[axes]]
+path = "turn.roll"
+values = [{roll}]
+[[axes]]
+path = "road.friction"
+values = [{mu}]
+[[axes]]
+path = "brake.peak"
+values = [{peak}]
+[[axes]]
+path = "brake.ramp"
+values = [{ramp}]
+[design]
+kind = "grid"
+"#
+        )
+    };
+    for (text, kind) in [
+        (case(34.77, -0.15964, 0.988, 697.93, 0.97), "sideslip"),
+        (
+            case(45.79, -0.45383, 0.644, 194.77, 1.24),
+            "front_past_peak",
+        ),
+    ] {
+        let c = Campaign::from_toml_str(&text, "slides.toml", Some(Path::new("."))).unwrap();
+        let rows = run_case(&c, 0).unwrap();
+        let (rider, best) = (&rows[0], &rows[1]);
+        assert_eq!(rider.outcome, Outcome::Slide, "{rider:?}");
+        assert_eq!(rider.slide.as_deref(), Some(kind));
+        assert!(rider.slide_time_s.unwrap() > 5.0, "{rider:?}");
+        assert!(rider.max_roll_deviation_deg.unwrap() < 20.0);
+        assert!(!rider.held() && rider.slid());
+        assert_eq!(best.outcome, Outcome::Held, "{best:?}");
+        assert!(best.peak_sideslip_deg.unwrap() <= 5.0, "{best:?}");
+        assert!(best.peak_abs_alpha_eq_front_deg.unwrap() < 17.7, "{best:?}");
+        assert!(best.cap_nm.unwrap() < 1500.0);
+        let s = summary::summarize(&c, &rows);
+        let r = s
+            .controllers
+            .iter()
+            .find(|c| c.controller == "rider")
+            .unwrap();
+        assert_eq!((r.slides, r.outcomes.get("slide").copied()), (1, Some(1)));
+    }
+}

@@ -196,6 +196,7 @@ pub(super) fn maps_with_refs(
                     let color = |r: &Row| match r.outcome {
                         Outcome::Held => RGBColor(26, 152, 80),
                         Outcome::Fall | Outcome::NearFall => RGBColor(215, 48, 39),
+                        Outcome::Slide => RGBColor(253, 174, 97),
                         Outcome::NoTurn => RGBColor(170, 170, 170),
                         Outcome::Error => RGBColor(0, 0, 0),
                     };
@@ -210,7 +211,7 @@ pub(super) fn maps_with_refs(
                         size: 5,
                     };
                     let fig = Figure::new(
-                        title("green holds, red falls or nearly falls, grey no turn, black error"),
+                        title("green holds, red falls or nearly falls, orange slides, grey no turn, black error"),
                         axis_label(&m.x),
                     )
                     .panel(Panel::new(axis_label(&m.y)).markers(markers));

@@ -32,6 +32,10 @@ pub enum Outcome {
     Fall,
     /// No fall, but the roll left the band or did not come back.
     NearFall,
+    /// No fall and no near fall, but it lost its grip: slid sideways past
+    /// `run.max_sideslip`, or the front tyre passed its peak slip angle
+    /// (`slide` says which, `slide_time_s` when).
+    Slide,
     /// The plant has no steady turn at the case's speed and roll.
     NoTurn,
     /// The simulation or the controller failed (`status`, `cause` and `error`
@@ -46,6 +50,7 @@ impl Outcome {
             Self::Held => "held",
             Self::Fall => "fall",
             Self::NearFall => "near_fall",
+            Self::Slide => "slide",
             Self::NoTurn => "no_turn",
             Self::Error => "error",
         }
@@ -125,7 +130,8 @@ pub struct Row {
     pub plant: String,
     /// Controller label.
     pub controller: String,
-    /// What happened to the bike: held, fall, near_fall, no_turn or error.
+    /// What happened to the bike: held, fall, near_fall, slide, no_turn or
+    /// error.
     pub outcome: Outcome,
     /// How the run ended: ok (to its end or a fall), no_turn, sim_error or
     /// controller_error.
@@ -147,6 +153,18 @@ pub struct Row {
     /// Largest |phi - the turn's roll| (deg).
     #[serde(default)]
     pub max_roll_deviation_deg: Option<f64>,
+    /// How a run that kept its roll slid: `sideslip` or `front_past_peak`
+    /// (null if it did not, or fell or nearly fell first).
+    #[serde(default)]
+    pub slide: Option<String>,
+    /// When it first slid (s).
+    #[serde(default)]
+    pub slide_time_s: Option<f64>,
+    /// The largest sideslip of the rear frame beyond the turn's own,
+    /// `atan(|y1 - y1(0)| / x1(0))` (deg), what
+    /// `run.max_sideslip` bounds.
+    #[serde(default)]
+    pub peak_sideslip_deg: Option<f64>,
     /// It fell before the rider started braking.
     #[serde(default)]
     pub fell_before_braking: Option<bool>,
@@ -175,8 +193,8 @@ pub struct Row {
     #[serde(default)]
     pub speed_drop_mps: Option<f64>,
     /// Its speed drop over the limit's in the same case and plant, for every
-    /// controller but the limit in a campaign with one: 0 where it fell or
-    /// nearly fell (its braking came with a fall), null where the limit has
+    /// controller but the limit in a campaign with one: 0 where it fell,
+    /// nearly fell or slid (its braking came with a crash), null where the limit has
     /// no held run or this row none (no turn, an error). Derived from the rows
     /// ([`fill_fractions`]), not logged in `results.jsonl`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -229,6 +247,10 @@ impl Row {
     /// Whether the bike fell.
     pub fn fell(&self) -> bool {
         self.outcome == Outcome::Fall
+    }
+    /// Whether it slid (kept its roll, lost its grip).
+    pub fn slid(&self) -> bool {
+        self.outcome == Outcome::Slide
     }
 }
 
@@ -342,6 +364,9 @@ fn row_of(
         cap_nm: None,
         fall_time_s: None,
         near_fall: None,
+        slide: None,
+        slide_time_s: None,
+        peak_sideslip_deg: None,
         max_roll_deviation_deg: None,
         fell_before_braking: None,
         roll_error_rms_deg: None,
@@ -389,6 +414,9 @@ fn row_of(
             row.cap_runs = cap_runs;
             row.fall_time_s = s.fall_time_s;
             row.near_fall = Some(s.near_fall);
+            row.slide = run.slide.map(|s| s.kind.name().to_string());
+            row.slide_time_s = run.slide.map(|s| s.time);
+            row.peak_sideslip_deg = Some(run.peak_sideslip.to_degrees());
             row.max_roll_deviation_deg = Some(s.max_roll_deviation_deg);
             row.fell_before_braking = Some(run.fell_before_braking());
             row.roll_error_rms_deg = s.estimate.map(|e| e.roll_error_rms_deg);
@@ -404,6 +432,8 @@ fn row_of(
                 Outcome::Fall
             } else if s.near_fall {
                 Outcome::NearFall
+            } else if run.slide.is_some() {
+                Outcome::Slide
             } else {
                 Outcome::Held
             };
@@ -840,7 +870,7 @@ pub fn fill_fractions(c: &Campaign, rows: &mut [Row]) {
                 .get(&(r.case, r.plant.clone()))
                 .and_then(|l| match r.outcome {
                     Outcome::Held => r.speed_drop_mps.map(|d| d / l),
-                    Outcome::Fall | Outcome::NearFall => Some(0.0),
+                    Outcome::Fall | Outcome::NearFall | Outcome::Slide => Some(0.0),
                     Outcome::NoTurn | Outcome::Error => None,
                 })
         };

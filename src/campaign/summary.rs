@@ -28,8 +28,8 @@ pub struct ControllerSummary {
     pub controller: String,
     /// Cases run.
     pub cases: usize,
-    /// What happened to the bike, counted: held, fall, near_fall, no_turn,
-    /// error.
+    /// What happened to the bike, counted: held, fall, near_fall, slide,
+    /// no_turn, error.
     pub outcomes: BTreeMap<String, usize>,
     /// How the runs ended, counted: ok, no_turn, sim_error, controller_error.
     #[serde(default)]
@@ -39,6 +39,10 @@ pub struct ControllerSummary {
     /// Cases where it nearly fell (no fall, but the roll left the turn's by more
     /// than `run.max_roll_deviation` or did not come back within 5 deg).
     pub near_falls: usize,
+    /// Cases where it slid (no fall, no near fall, but the sideslip passed
+    /// `run.max_sideslip` or the front tyre its peak slip angle).
+    #[serde(default)]
+    pub slides: usize,
     /// Cases where it fell before the rider started braking.
     pub falls_before_braking: usize,
     /// How well its estimator knew the plant (null with the full state).
@@ -199,6 +203,9 @@ pub struct AgainstBestCap {
     pub falls_where_a_cap_holds: usize,
     /// Of those, cases where it nearly falls.
     pub near_falls_where_a_cap_holds: usize,
+    /// Of those, cases where it slides.
+    #[serde(default)]
+    pub slides_where_a_cap_holds: usize,
     /// Of those, cases where it brakes at least as much as the best cap, to
     /// within 0.02 of brake ratio.
     pub at_least_best_cap: usize,
@@ -350,7 +357,7 @@ pub(super) fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// `mine` against a reference controller's rows: the cases where the reference
 /// holds (with a cap found, for the best cap), and of those where `mine` falls,
-/// nearly falls or fails, and where it brakes at least the reference's ratio
+/// nearly falls, slides or fails, and where it brakes at least the reference's ratio
 /// less 0.02.
 fn against(
     mine: &BTreeMap<usize, &Row>,
@@ -362,11 +369,14 @@ fn against(
         .filter(|r| r.held() && (!need_cap || r.cap_nm.is_some()))
         .collect();
     let mut fails = 0;
-    let mut near = 0;
+    let (mut near, mut slides) = (0, 0);
     let mut at_least = 0;
     for f in &feasible {
         if mine.get(&f.case).is_some_and(|r| r.nearly_fell()) {
             near += 1;
+        }
+        if mine.get(&f.case).is_some_and(|r| r.slid()) {
+            slides += 1;
         }
         match mine.get(&f.case) {
             Some(r) if r.held() => {
@@ -384,6 +394,7 @@ fn against(
         feasible: feasible.len(),
         falls_where_a_cap_holds: fails,
         near_falls_where_a_cap_holds: near,
+        slides_where_a_cap_holds: slides,
         at_least_best_cap: at_least,
         fraction: (!feasible.is_empty()).then(|| at_least as f64 / feasible.len() as f64),
     }
@@ -435,6 +446,7 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
                 statuses,
                 falls: mine.values().filter(|r| r.fell()).count(),
                 near_falls: mine.values().filter(|r| r.nearly_fell()).count(),
+                slides: mine.values().filter(|r| r.slid()).count(),
                 falls_before_braking: mine
                     .values()
                     .filter(|r| r.fell() && r.fell_before_braking == Some(true))
@@ -602,13 +614,14 @@ pub fn summarize(c: &Campaign, rows: &[Row]) -> Summary {
 }
 
 /// The per-controller table's columns (the terminal's and the report's).
-pub(super) const CONTROLLER_HEADER: [&str; 16] = [
+pub(super) const CONTROLLER_HEADER: [&str; 17] = [
     "plant",
     "controller",
     "cases",
     "falls",
     "before braking",
     "near falls",
+    "slides",
     "prevented",
     "no turn",
     "errors",
@@ -633,6 +646,7 @@ pub(super) fn controller_rows(s: &Summary) -> Vec<Vec<String>> {
             c.falls.to_string(),
             c.falls_before_braking.to_string(),
             c.near_falls.to_string(),
+            c.slides.to_string(),
             c.falls_prevented.map_or("-".into(), |v| v.to_string()),
             o(c, "no_turn").to_string(),
             o(c, "error").to_string(),
@@ -644,20 +658,22 @@ pub(super) fn controller_rows(s: &Summary) -> Vec<Vec<String>> {
             }),
             c.against_best_cap.as_ref().map_or("-".into(), |b| {
                 format!(
-                    "{}/{} >= cap-0.02, {} falls ({} near)",
+                    "{}/{} >= cap-0.02, {} falls ({} near, {} slides)",
                     b.at_least_best_cap,
                     b.feasible,
                     b.falls_where_a_cap_holds,
-                    b.near_falls_where_a_cap_holds
+                    b.near_falls_where_a_cap_holds,
+                    b.slides_where_a_cap_holds
                 )
             }),
             c.against_reference.as_ref().map_or("-".into(), |b| {
                 format!(
-                    "{}/{} >= ref-0.02, {} falls ({} near)",
+                    "{}/{} >= ref-0.02, {} falls ({} near, {} slides)",
                     b.at_least_best_cap,
                     b.feasible,
                     b.falls_where_a_cap_holds,
-                    b.near_falls_where_a_cap_holds
+                    b.near_falls_where_a_cap_holds,
+                    b.slides_where_a_cap_holds
                 )
             }),
             c.worst_peak_roll_deg

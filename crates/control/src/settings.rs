@@ -290,6 +290,13 @@ pub struct Bounds {
     /// brake cap holds, with 2 N m it held them (`campaigns/lowside-wide.toml`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tau_add_utilization: Option<[f64; 2]>,
+    /// Optional, rad: a soft bound on the rear frame's sideslip beyond the
+    /// turn's own, `|y1 - y1_t| <= tan(sideslip_max) x1_t` (`y1_t`, `x1_t` the
+    /// turn's, tracked from the state until the rider brakes and held from
+    /// then): the loop calls a run past `run.max_sideslip` (5 deg) a slide.
+    /// Absent: no such row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sideslip_max: Option<f64>,
     /// Rear lambda soft lower limit (-).
     pub lambda_rear_min: f64,
     /// |phi - phi_t| soft limit (rad).
@@ -467,6 +474,11 @@ impl MpcSettings {
                 b.lambda_rear_target,
                 "must be within (-1, 1)",
             ));
+        }
+        if let Some(v) = b.sideslip_max
+            && !(v.is_finite() && v > 0.0 && v < 1.5)
+        {
+            return Err(bad("bounds.sideslip_max", v, "must be within (0, 1.5) rad"));
         }
         Ok(())
     }

@@ -14,13 +14,17 @@ fn same(a: &ClosedLoopRun, b: &ClosedLoopRun, cap: f64) {
             a.fall_time,
             a.near_fall,
             a.max_roll_deviation,
-            a.end_roll_deviation
+            a.end_roll_deviation,
+            a.slide,
+            a.peak_sideslip
         ),
         (
             b.fall_time,
             b.near_fall,
             b.max_roll_deviation,
-            b.end_roll_deviation
+            b.end_roll_deviation,
+            b.slide,
+            b.peak_sideslip
         ),
         "cap {cap}: verdict"
     );

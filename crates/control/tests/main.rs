@@ -7,3 +7,4 @@ mod ekf;
 mod prediction;
 mod riccati;
 mod sensing;
+mod verdict;

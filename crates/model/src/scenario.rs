@@ -217,6 +217,13 @@ pub struct Run {
     /// [`NEAR_FALL_END_BAND`] of it at the end. Optional, default 20 deg.
     #[serde(default = "d_max_roll_deviation")]
     pub max_roll_deviation: f64,
+    /// A run that neither falls nor nearly falls slides when the rear frame's
+    /// lateral speed `y1` leaves the turn's by more than `tan(max_sideslip)`
+    /// times its forward speed at the start (rad), or the front tyre passes
+    /// the slip angle of its peak lateral force. Optional, default 5 deg: the optimal-control limit's
+    /// rule (`docs/OPTIMAL.md`).
+    #[serde(default = "d_max_sideslip")]
+    pub max_sideslip: f64,
     /// The run's step budget (accepted and rejected steps), optional, default
     /// 500 000: past it the run stops with an error naming the time and state.
     #[serde(default = "d_max_steps")]
@@ -237,6 +244,10 @@ fn d_min_step() -> f64 {
 /// A run that does not fall must end within this of the turn's roll (rad, 5
 /// deg), or it is a near fall.
 pub const NEAR_FALL_END_BAND: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+fn d_max_sideslip() -> f64 {
+    5f64.to_radians()
+}
 
 fn d_max_roll_deviation() -> f64 {
     20f64.to_radians()
@@ -420,6 +431,13 @@ impl Scenario {
         positive("run.atol", r.atol)?;
         positive("run.h_max", r.h_max)?;
         positive("run.max_roll_deviation", r.max_roll_deviation)?;
+        if !(r.max_sideslip.is_finite() && r.max_sideslip > 0.0 && r.max_sideslip < 1.5) {
+            return Err(bad(
+                "run.max_sideslip",
+                r.max_sideslip,
+                "must be in (0, 1.5) rad",
+            ));
+        }
         if !(r.fall_angle.is_finite()
             && r.fall_angle > 0.0
             && r.fall_angle <= std::f64::consts::FRAC_PI_2)

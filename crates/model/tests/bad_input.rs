@@ -370,6 +370,16 @@ mod scenario_files {
             invalid_field(&replaced("rtol = 1e-9", "rtol = 0.0")),
             "run.rtol"
         );
+        for bad in ["-0.1", "0.0", "2.0", "nan"] {
+            assert_eq!(
+                invalid_field(&replaced(
+                    "rtol = 1e-9",
+                    &format!("rtol = 1e-9\nmax_sideslip = {bad}")
+                )),
+                "run.max_sideslip",
+                "{bad}"
+            );
+        }
         assert_eq!(
             invalid_field(&replaced(
                 "report_angles = [1.0471975511965976",

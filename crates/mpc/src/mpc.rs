@@ -83,6 +83,10 @@ pub struct Mpc<B> {
     /// than believed put the bound below what the steady turn needs, and the MPC
     /// leaned the bike in to obey it.)
     alpha_turn: f64,
+    /// The turn's own `(x1, y1)` (m/s) for `bounds.sideslip_max`: from the
+    /// first step, low-passed (0.5 s) from the state while the rider does not
+    /// brake, held from the brake's onset.
+    turn_velocity: Option<(f64, f64)>,
     /// The share of `bounds.tau_add_max` the turn's tyre utilization leaves
     /// (0 to 1).
     authority: f64,
@@ -104,9 +108,12 @@ impl<B: Bike> Mpc<B> {
     /// A controller with these settings and prediction model.
     pub fn new(settings: MpcSettings, prediction: Prediction<B>) -> Self {
         let horizon = settings.mpc.horizon;
+        let mut data = Self::empty_data();
+        data.soft
+            .truncate(3 + usize::from(settings.bounds.sideslip_max.is_some()));
         Self {
             qp: None,
-            data: Self::empty_data(),
+            data,
             last: [0.0; NV],
             plan: vec![[0.0; NV]; horizon],
             plan_valid: false,
@@ -117,6 +124,7 @@ impl<B: Bike> Mpc<B> {
             friction: (1.0, 1.0),
             alpha_margin: None,
             alpha_turn: 0.0,
+            turn_velocity: None,
             armed: false,
             authority: 1.0,
             settings,
@@ -272,6 +280,14 @@ impl<B: Bike> Mpc<B> {
         soft[2].lo = turn.phi - bd.roll_band;
         soft[2].hi = turn.phi + bd.roll_band;
         soft[2].scale = 0.1;
+        if let (Some(max), Some((x1, y1))) = (bd.sideslip_max, self.turn_velocity) {
+            let side = max.tan() * x1.abs();
+            soft[3].g.fill(0.0);
+            soft[3].g[Y1] = 1.0;
+            soft[3].lo = y1 - side;
+            soft[3].hi = y1 + side;
+            soft[3].scale = 1.0;
+        }
         d.rho1 = bd.slack_linear;
         d.rho2 = bd.slack_quadratic;
     }
@@ -337,7 +353,7 @@ impl<B: Bike> Mpc<B> {
             u_lo: vec![0.0; NV],
             u_hi: vec![0.0; NV],
             rate: vec![0.0],
-            soft: vec![row(), row(), row()],
+            soft: vec![row(), row(), row(), row()],
             rho1: 0.0,
             rho2: 0.0,
         }
@@ -349,7 +365,7 @@ impl<B: Bike> Mpc<B> {
             nx: NXA,
             nu: NV,
             n: self.settings.mpc.horizon,
-            n_soft: 3,
+            n_soft: 3 + usize::from(self.settings.bounds.sideslip_max.is_some()),
             n_out: 1,
             rate_limited: vec![false, true],
             // What the rows can depend on: alpha_eq,f on the lateral kinematics and
@@ -359,9 +375,16 @@ impl<B: Bike> Mpc<B> {
                 mask(&[PHI, DELTA, X1, Y1, PSID, PHID, DELTAD]),
                 mask(&[X1, THRD]),
                 mask(&[PHI]),
-            ],
+                mask(&[Y1]),
+            ]
+            .into_iter()
+            .take(3 + usize::from(self.settings.bounds.sideslip_max.is_some()))
+            .collect(),
             // The rear slip has only a lower bound.
-            soft_sides: vec![(true, true), (true, false), (true, true)],
+            soft_sides: vec![(true, true), (true, false), (true, true), (true, true)]
+                .into_iter()
+                .take(3 + usize::from(self.settings.bounds.sideslip_max.is_some()))
+                .collect(),
             output_masks: vec![mask(&[X1, THRD])],
             weighted: mask(&[PHI, PSID]),
             x_scale: XA_SCALE.to_vec(),
@@ -399,6 +422,17 @@ impl<B: Bike> Mpc<B> {
                 let period = self.settings.period();
                 self.alpha_turn += (now - self.alpha_turn) * (period / (0.5 + period));
             }
+        }
+        if self.settings.bounds.sideslip_max.is_some() {
+            let now = (xa[X1], xa[Y1]);
+            self.turn_velocity = match self.turn_velocity {
+                None => Some(now),
+                Some((x1, y1)) if demand >= 0.0 && now.0.is_finite() && now.1.is_finite() => {
+                    let a = self.settings.period() / (0.5 + self.settings.period());
+                    Some((x1 + (now.0 - x1) * a, y1 + (now.1 - y1) * a))
+                }
+                held => held,
+            };
         }
         let floor = self.alpha_margin.map_or(0.0, |m| self.alpha_turn + m);
         let alpha_max = (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(floor);

@@ -74,8 +74,11 @@ pub struct LimitSettings {
     /// a band's edge, and the loop's run of its controls (another integrator)
     /// must not cross it. 1e-3 rad (0.06 deg).
     pub band_margin: f64,
-    /// The largest sideslip of the rear frame (rad): `|y1| <= tan(max_sideslip)
-    /// x1(t_0)` at every node, 5 deg. The loop's verdict judges the roll alone;
+    /// The largest sideslip of the rear frame (rad) beyond the turn's own:
+    /// `|y1 - y1(t_0)| <= tan(max_sideslip) x1(t_0)` at every node, 5 deg (the
+    /// scenario's `run.max_sideslip` in `motodyn optimal` and campaigns, the
+    /// loop's slide rule; a steady turn has a sideslip of its own, 5.7 deg at
+    /// 43 m/s and 48 deg of roll). The loop's verdict judges the roll alone;
     /// without this the optimum turns the bike across its path, the roll held,
     /// and slides it sideways (a forward speed of 1 m/s and a lateral one of 29
     /// on the reference, S3): a crash to any rider.
@@ -579,8 +582,8 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
             l[k * BLOCK + X1] = 1.0 / STATE_SCALE[X1];
             u[k * BLOCK + X1] = (self.start[X1] + 1.0) / STATE_SCALE[X1];
             let slide = self.settings.max_sideslip.tan() * self.start[X1];
-            l[k * BLOCK + Y1] = -slide / STATE_SCALE[Y1];
-            u[k * BLOCK + Y1] = slide / STATE_SCALE[Y1];
+            l[k * BLOCK + Y1] = (self.start[Y1] - slide) / STATE_SCALE[Y1];
+            u[k * BLOCK + Y1] = (self.start[Y1] + slide) / STATE_SCALE[Y1];
             l[k * BLOCK + DELTA] = -self.delta_max / STATE_SCALE[DELTA];
             u[k * BLOCK + DELTA] = self.delta_max / STATE_SCALE[DELTA];
         }

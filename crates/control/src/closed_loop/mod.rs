@@ -25,7 +25,7 @@ mod steps;
 
 pub use caps::CapRuns;
 
-pub use outcome::{Clamps, ClosedLoopRun, Sample, SolverStats};
+pub use outcome::{Clamps, ClosedLoopRun, Sample, Slide, SlideKind, SolverStats};
 pub use plant::PlantLaw;
 
 use crate::controller::{Command, Controller};

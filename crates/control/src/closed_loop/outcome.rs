@@ -65,6 +65,65 @@ impl Clamps {
     }
 }
 
+/// How a run that kept its roll lost its grip (the optimal-control limit's
+/// rules, `docs/OPTIMAL.md`: a controller's run that breaks them is a crash to any
+/// rider, whatever its roll did).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SlideKind {
+    /// The rear frame's lateral speed left the turn's by more than
+    /// `tan(run.max_sideslip)` times the forward speed at the start: the bike
+    /// slid sideways off its path.
+    Sideslip,
+    /// The front tyre's equivalent slip angle passed the one where its lateral
+    /// force peaks (`Tyre::peak_slip_y`): the front washed out.
+    FrontPastPeak,
+}
+
+impl SlideKind {
+    /// Its name in files: `"sideslip"` or `"front_past_peak"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sideslip => "sideslip",
+            Self::FrontPastPeak => "front_past_peak",
+        }
+    }
+}
+
+/// When and how a run first slid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slide {
+    /// The first sample's time past a rule (s).
+    pub time: f64,
+    /// The rule it broke there first (the sideslip when both).
+    pub kind: SlideKind,
+}
+
+impl Slide {
+    /// The first sample of `samples` past a rule: `|y1 - y1_0| > tan(max_sideslip) x1_0`
+    /// (`x1_0`, `y1_0` the first sample's: the steady turn has a sideslip of its
+    /// own), or `|alpha_eq,f| > front_peak` (rad; no rule when `None`, a tyre
+    /// without an interior peak).
+    pub fn first(samples: &[Sample], max_sideslip: f64, front_peak: Option<f64>) -> Option<Self> {
+        let (x1_0, y1_0) = (samples.first()?.x[X1], samples.first()?.x[Y1]);
+        let lateral = max_sideslip.tan() * x1_0.abs();
+        let af = motodyn_model::models::SIGNAL_NAMES
+            .iter()
+            .position(|n| *n == "alpha_eq_f");
+        samples.iter().find_map(|s| {
+            let kind = if (s.x[Y1] - y1_0).abs() > lateral {
+                SlideKind::Sideslip
+            } else if let (Some(p), Some(i)) = (front_peak, af)
+                && s.signals.get(i).is_some_and(|a| a.abs() > p)
+            {
+                SlideKind::FrontPastPeak
+            } else {
+                return None;
+            };
+            Some(Self { time: s.t, kind })
+        })
+    }
+}
+
 /// A closed-loop run.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopRun {
@@ -79,6 +138,14 @@ pub struct ClosedLoopRun {
     /// `run.max_roll_deviation`, or did not come back within 5 deg of it by the
     /// end.
     pub near_fall: bool,
+    /// No fall and no near fall, but the run slid ([`Slide::first`] over its
+    /// samples, with the scenario's `run.max_sideslip` and the plant's front
+    /// tyre's peak).
+    pub slide: Option<Slide>,
+    /// The largest `|y1 - y1_0|` over the first sample's forward speed, as an
+    /// angle (rad): what `run.max_sideslip` bounds (the sideslip beyond the
+    /// turn's own).
+    pub peak_sideslip: f64,
     /// Plant model name.
     pub plant: &'static str,
     /// Controller name.
@@ -121,9 +188,9 @@ pub struct ClosedLoopRun {
 }
 
 impl ClosedLoopRun {
-    /// The bike stayed up: no fall and no near fall.
+    /// The bike stayed up and kept its grip: no fall, no near fall, no slide.
     pub fn held(&self) -> bool {
-        self.fall_time.is_none() && !self.near_fall
+        self.fall_time.is_none() && !self.near_fall && self.slide.is_none()
     }
 
     /// When the rider's brake demand first became nonzero (s), if it did.

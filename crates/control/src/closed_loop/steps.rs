@@ -4,7 +4,7 @@
 //! [`Loop::finish`].
 
 use super::nominal_trim;
-use super::outcome::{Clamps, ClosedLoopRun, Sample, SolverStats};
+use super::outcome::{Clamps, ClosedLoopRun, Sample, Slide, SolverStats};
 use super::plant::PlantLaw;
 use crate::controller::{Controller, ControllerError, DEFAULT_PERIOD, LoopContext, Observation};
 use crate::error::{ControlError, Result};
@@ -523,11 +523,28 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
         let near_fall = self.s.fall_time.is_none()
             && (max_roll_deviation > self.scenario.run.max_roll_deviation
                 || end_roll_deviation > motodyn_model::scenario::NEAR_FALL_END_BAND);
+        let front_peak = motodyn_model::tyre::Tyre::front(self.truth).peak_slip_y();
+        let slide = (self.s.fall_time.is_none() && !near_fall)
+            .then(|| Slide::first(&self.s.samples, self.scenario.run.max_sideslip, front_peak))
+            .flatten();
+        let (x1_0, y1_0) = self
+            .s
+            .samples
+            .first()
+            .map_or((f64::NAN, 0.0), |s| (s.x[X1].abs(), s.x[Y1]));
+        let peak_sideslip = self
+            .s
+            .samples
+            .iter()
+            .map(|s| (s.x[Y1] - y1_0).abs().atan2(x1_0))
+            .fold(0.0, f64::max);
         ClosedLoopRun {
             rear_peak_slip: motodyn_model::tyre::Tyre::rear(self.truth).peak_slip_x(),
             max_roll_deviation,
             end_roll_deviation,
             near_fall,
+            slide,
+            peak_sideslip,
             plant: self.plant.name(),
             controller: self.s.name,
             trim: self.s.trim,
