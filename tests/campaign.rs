@@ -584,7 +584,9 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
 /// model-error estimate (`mpc.disturbance_time_constant = 0`) and with the
 /// front bound's margin over the trim's slip angle
 /// (`bounds.alpha_eq_front_margin_tracks = false`), steering from the first
-/// step (`bounds.tau_add_before_braking = true`), as it was then;
+/// step (`bounds.tau_add_before_braking = true`), with the tolerances and slip
+/// bounds of then and no sideslip row, as it was then; a row that now slides
+/// was "ok" then;
 /// the columns added since (`near_fall`, `max_roll_deviation_deg`) are not in
 /// the file.
 #[test]
@@ -605,6 +607,22 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
         // (campaigns/lowside-wide.toml).
         .lines()
         .filter(|l| !l.starts_with("tau_add_utilization"))
+        // Nor was there a sideslip row, and the tolerances and the slip's
+        // bounds were those before the retuning on the training design.
+        .filter(|l| !l.starts_with("sideslip_max"))
+        .map(|l| {
+            let then = [
+                ("roll", "0.017453292519943295"),
+                ("yaw_rate", "0.05"),
+                ("rear_slip", "0.02"),
+                ("brake", "100.0"),
+                ("lambda_rear_min", "-0.15"),
+                ("lambda_rear_target", "-0.08"),
+            ];
+            then.iter()
+                .find(|(k, _)| l.split('=').next().map(str::trim) == Some(k))
+                .map_or(l.to_string(), |(k, v)| format!("{k} = {v}"))
+        })
         .collect::<Vec<_>>()
         .join("\n");
     assert_ne!(then, motodyn_control::settings::MPC_TOML);
@@ -663,9 +681,11 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
                 // (That file has no near_fall column: today's says.)
                 let fell = !w[header.iter().position(|h| h == "fall_time_s").unwrap()].is_empty();
                 let near = &g[column("near_fall")] == "true";
+                let slid = !g[column("slide")].is_empty();
                 let bike = match (&w[i], fell, near) {
                     ("ok", true, _) => "fall",
                     ("ok", false, true) => "near_fall",
+                    ("ok", false, false) if slid => "slide",
                     ("ok", false, false) => "held",
                     ("no_turn", ..) => "no_turn",
                     _ => "error",

@@ -1,7 +1,9 @@
 //! The infinite-horizon discrete LQR, designed from the linearization of the
 //! same prediction model the MPC uses ([`crate::prediction`]: S3 with the rider,
 //! the steering lock and the wheel-lock guard inside) and weighing the same
-//! outputs with the same tolerances (`scenarios/mpc.toml`):
+//! outputs with the settings file's tolerances (`scenarios/mpc.toml`: its
+//! `[lqr_tolerances]`, the weights it was designed with; the MPC's
+//! `[tolerances]` where that section is absent):
 //!
 //! `J = sum ((phi - phi_t)/tol_roll)^2 + ((psid - psid_t)/tol_yaw)^2
 //!        + ((lambda_r - lambda_target)/tol_slip)^2
@@ -31,7 +33,7 @@
 //! MPC 0.399 and 0.386), passing the front tyre's peak (13.9 deg of alpha_eq).
 //! Designed every step it brakes 0.325 on plant S3 but falls on plant S at 7.33 s,
 //! after the braking, with the added torque saturated at 30 N m. (Its weights
-//! come from `scenarios/mpc.toml`'s tolerances; its torque limit is the
+//! come from `scenarios/mpc.toml`'s `[lqr_tolerances]`; its torque limit is the
 //! scenario's, 30 N m, not the MPC's 10.) The fixed gain is the one
 //! shipped as `lqr`: it is the one that holds on both plants.
 
@@ -100,7 +102,10 @@ pub fn design<B: Bike>(
     // Outputs: roll, yaw rate, rear slip (its gradient at the design point).
     let x = xa0.fixed_rows::<NX>(0).into_owned();
     let (_, [g_lam, _]) = prediction.slip_gradients(&x);
-    let t = &settings.tolerances;
+    let t = settings
+        .lqr_tolerances
+        .as_ref()
+        .unwrap_or(&settings.tolerances);
     let mut cm = DMatrix::<f64>::zeros(3, NXA);
     cm[(0, PHI)] = sx[PHI] / t.roll;
     cm[(1, PSID)] = sx[PSID] / t.yaw_rate;

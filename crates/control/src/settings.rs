@@ -23,6 +23,13 @@ pub struct MpcSettings {
     pub mpc: Timing,
     /// Cost tolerances.
     pub tolerances: Tolerances,
+    /// The LQR's cost tolerances (optional section; the MPC's `[tolerances]`
+    /// if absent). The MPC was retuned on the training design (a brake that
+    /// follows the demand to 5 N m, no pull of the slip); the LQR, with no
+    /// bounds to hold the slip and the roll, keeps the weights it was designed
+    /// with (with the MPC's, it lets the rider's brake through and falls).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lqr_tolerances: Option<Tolerances>,
     /// Hard and soft bounds.
     pub bounds: Bounds,
     /// The QP solver (optional section; these defaults if absent).
@@ -399,17 +406,36 @@ impl MpcSettings {
                 "must be finite and not negative (s; 0 turns it off)",
             ));
         }
-        let t = &self.tolerances;
-        for (f, v) in [
-            ("tolerances.roll", t.roll),
-            ("tolerances.yaw_rate", t.yaw_rate),
-            ("tolerances.rear_slip", t.rear_slip),
-            ("tolerances.brake", t.brake),
-            ("tolerances.tau_add", t.tau_add),
-            ("tolerances.brake_rate", t.brake_rate),
-            ("tolerances.tau_add_rate", t.tau_add_rate),
-        ] {
-            positive(f, v)?;
+        let lqr = self.lqr_tolerances.as_ref();
+        for (t, section) in [(Some(&self.tolerances), 0), (lqr, 1)] {
+            let Some(t) = t else { continue };
+            let name = |f: &'static str, g: &'static str| if section == 0 { f } else { g };
+            for (f, v) in [
+                (name("tolerances.roll", "lqr_tolerances.roll"), t.roll),
+                (
+                    name("tolerances.yaw_rate", "lqr_tolerances.yaw_rate"),
+                    t.yaw_rate,
+                ),
+                (
+                    name("tolerances.rear_slip", "lqr_tolerances.rear_slip"),
+                    t.rear_slip,
+                ),
+                (name("tolerances.brake", "lqr_tolerances.brake"), t.brake),
+                (
+                    name("tolerances.tau_add", "lqr_tolerances.tau_add"),
+                    t.tau_add,
+                ),
+                (
+                    name("tolerances.brake_rate", "lqr_tolerances.brake_rate"),
+                    t.brake_rate,
+                ),
+                (
+                    name("tolerances.tau_add_rate", "lqr_tolerances.tau_add_rate"),
+                    t.tau_add_rate,
+                ),
+            ] {
+                positive(f, v)?;
+            }
         }
         let b = &self.bounds;
         if !(b.tau_add_max.is_finite() && b.tau_add_max >= 0.0) {
