@@ -600,8 +600,8 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
             "disturbance_time_constant = 0.0",
         )
         .replace(
-            "lambda_rear_min = -0.15",
-            "alpha_eq_front_margin_tracks = false\ntau_add_before_braking = true\nlambda_rear_min = -0.15",
+            "lambda_rear_min = -0.4",
+            "alpha_eq_front_margin_tracks = false\ntau_add_before_braking = true\nlambda_rear_min = -0.4",
         )
         // Nor did the steering's authority depend on the turn's grip
         // (campaigns/lowside-wide.toml).
@@ -1025,8 +1025,13 @@ fn caps_at_or_above_the_largest_demand_are_one_run() {
         narrow.runs
     );
     // Without the shortcut the wide grid's bisection would spend about
-    // log2(1500 / 300) ~ 2 more runs above the peak.
-    assert!(wide.runs <= 2 + 9 + 2, "{} runs", wide.runs);
+    // log2(1500 / 300) ~ 2 more runs above the peak: the top, the bottom, the
+    // bisection of 290 N m and the guard's caps above the answer.
+    assert!(
+        wide.runs <= 2 + 9 + motodyn::mpc::GUARD_REACH,
+        "{} runs",
+        wide.runs
+    );
 }
 
 #[test]

@@ -11,7 +11,7 @@ use motodyn_model::ModelKind;
 use motodyn_model::scenario::Scenario;
 use motodyn_mpc::builtin::ControllerKind;
 
-const FIELDS: [&str; 27] = [
+const FIELDS: [&str; 30] = [
     "plant",
     "controller",
     "prediction_model",
@@ -19,6 +19,9 @@ const FIELDS: [&str; 27] = [
     "fall_time_s",
     "near_fall",
     "max_roll_deviation_deg",
+    "slide",
+    "slide_time_s",
+    "peak_sideslip_deg",
     "end_roll_deviation_deg",
     "peak_abs_phi_deg",
     "peak_abs_sigma_x_rear",
@@ -50,6 +53,7 @@ fn check_fields(v: &serde_json::Value) {
     assert_eq!(keys, want);
     for f in [
         "peak_abs_phi_deg",
+        "peak_sideslip_deg",
         "peak_abs_sigma_x_rear",
         "peak_abs_alpha_eq_front_deg",
     ] {

@@ -72,7 +72,9 @@ pub struct LimitSettings {
     pub min_rear_spin: f64,
     /// How far inside the roll bands the nodes stay (rad): the optimum rides on
     /// a band's edge, and the loop's run of its controls (another integrator)
-    /// must not cross it. 1e-3 rad (0.06 deg).
+    /// must not cross it. 1e-3 rad (0.06 deg). The front tyre's peak slip
+    /// angle and the sideslip bound keep the same margin (the loop's slide
+    /// rules).
     pub band_margin: f64,
     /// The largest sideslip of the rear frame (rad) beyond the turn's own:
     /// `|y1 - y1(t_0)| <= tan(max_sideslip) x1(t_0)` at every node, 5 deg (the
@@ -581,7 +583,8 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
             l[k * BLOCK + THFD] = 0.0;
             l[k * BLOCK + X1] = 1.0 / STATE_SCALE[X1];
             u[k * BLOCK + X1] = (self.start[X1] + 1.0) / STATE_SCALE[X1];
-            let slide = self.settings.max_sideslip.tan() * self.start[X1];
+            let slide =
+                (self.settings.max_sideslip - self.settings.band_margin).tan() * self.start[X1];
             l[k * BLOCK + Y1] = (self.start[Y1] - slide) / STATE_SCALE[Y1];
             u[k * BLOCK + Y1] = (self.start[Y1] + slide) / STATE_SCALE[Y1];
             l[k * BLOCK + DELTA] = -self.delta_max / STATE_SCALE[DELTA];
@@ -609,12 +612,15 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         l[rate.clone()].fill(-self.tau_step / CONTROL_SCALE[1]);
         u[rate].fill(self.tau_step / CONTROL_SCALE[1]);
         let front = n * NXA + n.saturating_sub(1)..self.inner_offset();
-        l[front.clone()].fill(-self.alpha_max / ALPHA_SCALE);
-        u[front].fill(self.alpha_max / ALPHA_SCALE);
+        // The loop calls a run past the peak a slide: the optimum rides the
+        // peak, and its replay (another integrator) must not cross it.
+        let alpha_max = self.alpha_max - self.settings.band_margin;
+        l[front.clone()].fill(-alpha_max / ALPHA_SCALE);
+        u[front].fill(alpha_max / ALPHA_SCALE);
         let phi_t = self.turn_roll();
         let band = self.band - self.settings.band_margin;
         for r in (self.inner_offset()..self.num_constraints()).step_by(2) {
-            (l[r], u[r]) = (-self.alpha_max / ALPHA_SCALE, self.alpha_max / ALPHA_SCALE);
+            (l[r], u[r]) = (-alpha_max / ALPHA_SCALE, alpha_max / ALPHA_SCALE);
             (l[r + 1], u[r + 1]) = (
                 (phi_t - band) / STATE_SCALE[PHI],
                 (phi_t + band) / STATE_SCALE[PHI],
