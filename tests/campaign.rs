@@ -584,9 +584,8 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
 /// model-error estimate (`mpc.disturbance_time_constant = 0`) and with the
 /// front bound's margin over the trim's slip angle
 /// (`bounds.alpha_eq_front_margin_tracks = false`), steering from the first
-/// step (`bounds.tau_add_before_braking = true`), with the tolerances and slip
-/// bounds of then and no sideslip row, as it was then; a row that now slides
-/// was "ok" then;
+/// step (`bounds.tau_add_before_braking = true`), as it was then; a row that
+/// now slides was "ok" then;
 /// the columns added since (`near_fall`, `max_roll_deviation_deg`) are not in
 /// the file.
 #[test]
@@ -600,29 +599,13 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
             "disturbance_time_constant = 0.0",
         )
         .replace(
-            "lambda_rear_min = -0.4",
-            "alpha_eq_front_margin_tracks = false\ntau_add_before_braking = true\nlambda_rear_min = -0.4",
+            "lambda_rear_min = -0.15",
+            "alpha_eq_front_margin_tracks = false\ntau_add_before_braking = true\nlambda_rear_min = -0.15",
         )
         // Nor did the steering's authority depend on the turn's grip
         // (campaigns/lowside-wide.toml).
         .lines()
         .filter(|l| !l.starts_with("tau_add_utilization"))
-        // Nor was there a sideslip row, and the tolerances and the slip's
-        // bounds were those before the retuning on the training design.
-        .filter(|l| !l.starts_with("sideslip_max"))
-        .map(|l| {
-            let then = [
-                ("roll", "0.017453292519943295"),
-                ("yaw_rate", "0.05"),
-                ("rear_slip", "0.02"),
-                ("brake", "100.0"),
-                ("lambda_rear_min", "-0.15"),
-                ("lambda_rear_target", "-0.08"),
-            ];
-            then.iter()
-                .find(|(k, _)| l.split('=').next().map(str::trim) == Some(k))
-                .map_or(l.to_string(), |(k, v)| format!("{k} = {v}"))
-        })
         .collect::<Vec<_>>()
         .join("\n");
     assert_ne!(then, motodyn_control::settings::MPC_TOML);
@@ -1028,7 +1011,7 @@ fn caps_at_or_above_the_largest_demand_are_one_run() {
     // log2(1500 / 300) ~ 2 more runs above the peak: the top, the bottom, the
     // bisection of 290 N m and the guard's caps above the answer.
     assert!(
-        wide.runs <= 2 + 9 + motodyn::mpc::GUARD_REACH,
+        wide.runs <= 2 + 9 + motodyn::mpc::GUARD_REACH as usize,
         "{} runs",
         wide.runs
     );

@@ -228,6 +228,13 @@ pub struct Timing {
     /// model said it would. 0 turns it off. Optional, default 0.3 s.
     #[serde(default = "d_disturbance_tc")]
     pub disturbance_time_constant: f64,
+    /// Optional, default false: the yaw-rate reference follows the speed the
+    /// braking leaves, `psid_t x1_t / x1` (the steady turn at the turn's roll
+    /// at the speed now: `psid = g tan(phi) / x1` for a point mass), instead
+    /// of the turn's yaw rate at its initial speed, which at a lower speed
+    /// asks for a wider path than the roll holds.
+    #[serde(default)]
+    pub yaw_rate_follows_speed: bool,
 }
 
 fn d_disturbance_tc() -> f64 {

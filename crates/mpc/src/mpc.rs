@@ -83,7 +83,8 @@ pub struct Mpc<B> {
     /// than believed put the bound below what the steady turn needs, and the MPC
     /// leaned the bike in to obey it.)
     alpha_turn: f64,
-    /// The turn's own `(x1, y1)` (m/s) for `bounds.sideslip_max`: from the
+    /// The turn's own `(x1, y1)` (m/s) for `bounds.sideslip_max` and
+    /// `mpc.yaw_rate_follows_speed`: from the
     /// first step, low-passed (0.5 s) from the state while the rider does not
     /// brake, held from the brake's onset.
     turn_velocity: Option<(f64, f64)>,
@@ -245,7 +246,14 @@ impl<B: Bike> Mpc<B> {
         d.q[PHI] = 1.0 / (t.roll * t.roll);
         d.x_ref[PHI] = turn.phi;
         d.q[PSID] = 1.0 / (t.yaw_rate * t.yaw_rate);
-        d.x_ref[PSID] = turn.psid;
+        d.x_ref[PSID] = match self.turn_velocity {
+            // The turn's roll at the speed now (at most three times the turn's
+            // yaw rate: below a third of the speed the reference stops growing).
+            Some((x1_t, _)) if s.mpc.yaw_rate_follows_speed && xa[X1].is_finite() => {
+                turn.psid * (x1_t / xa[X1].abs().max(x1_t.abs() / 3.0))
+            }
+            _ => turn.psid,
+        };
         let lam_off = lam0 - gx(&g_lam);
         let alpha_off = alpha0 - gx(&g_alpha);
         let demand = demand.min(0.0);
@@ -423,7 +431,7 @@ impl<B: Bike> Mpc<B> {
                 self.alpha_turn += (now - self.alpha_turn) * (period / (0.5 + period));
             }
         }
-        if self.settings.bounds.sideslip_max.is_some() {
+        if self.settings.bounds.sideslip_max.is_some() || self.settings.mpc.yaw_rate_follows_speed {
             let now = (xa[X1], xa[Y1]);
             self.turn_velocity = match self.turn_velocity {
                 None => Some(now),

@@ -132,9 +132,8 @@ fn the_controller_is_told_its_nominal_model_not_the_truth() {
 /// The wrong-friction lowside of the issue "What a controller may know": the
 /// road 10 % less grippy than the MPC assumes (plant friction 0.9, nominal
 /// 1.0, full state). Without its model-error estimate the MPC steers the bike
-/// into a fall (before any braking with the tolerances of then, at 6.2 s with
-/// the retuned ones; braking starts at 5 s), where the rider alone holds
-/// until the braking: linearized at the plant's steady state, which the nominal model does
+/// into a fall before any braking (braking starts at 5 s), where the rider alone
+/// holds: linearized at the plant's steady state, which the nominal model does
 /// not hold, it predicted a drift that was not happening (its tyre forces
 /// growing toward the grippier road's) and steered against it with all its
 /// authority. With the estimate (`mpc.disturbance_time_constant`, the default
@@ -167,10 +166,7 @@ fn the_mpc_on_a_road_less_grippy_than_it_assumes_holds_with_its_model_error_esti
     .unwrap();
     let t = wrong.fall_time.expect("without the estimate the MPC falls");
     println!("plant friction 0.9, nominal 1.0, no model-error estimate: falls at {t:.3} s");
-    // With the tolerances of then (those the LQR keeps) it fell before the
-    // braking; with the retuned ones (a looser roll and yaw rate, 2 deg and 0.5
-    // rad/s) it falls at 6.2 s, in the braking.
-    assert!(t < 7.0, "it falls in the first two seconds of braking: {t}");
+    assert!(t < 5.0, "it falls before braking starts: {t}");
     let with = run_with(
         &s,
         &truth,

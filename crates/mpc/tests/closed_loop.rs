@@ -82,29 +82,13 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
     assert_eq!(m.step_times.len(), 1000);
 }
 
-/// The shipped MPC settings with the tolerances and rear slip bounds of before
-/// the retuning on the training design (`campaigns/lowside-wide-train.toml`):
-/// those the LQR keeps (`[lqr_tolerances]`), a slip target of -0.08 and bound
-/// of -0.15, no sideslip row.
-fn pre_retune() -> MpcSettings {
-    let mut m = MpcSettings::default();
-    m.tolerances = m
-        .lqr_tolerances
-        .clone()
-        .expect("the LQR's tolerances are shipped");
-    m.bounds.lambda_rear_target = -0.08;
-    m.bounds.lambda_rear_min = -0.15;
-    m.bounds.sideslip_max = None;
-    m
-}
-
 /// The MPC settings shipped before the envelope campaign retuned them (rear slip
 /// target -0.03, bound -0.05, |tau_add| <= 30 N m, no front-bound margin) and
 /// before the QP tolerance went from 1e-6 with iterative refinement to 1e-4
 /// without, the QP from the sparse form to the condensed one, and the MPC
 /// estimated its model's error.
 fn settings_before_the_campaign() -> MpcSettings {
-    let mut m = pre_retune();
+    let mut m = MpcSettings::default();
     m.bounds.lambda_rear_target = -0.03;
     m.bounds.lambda_rear_min = -0.05;
     m.bounds.tau_add_max = 30.0;
@@ -377,19 +361,9 @@ fn bad_controller_files_name_the_field() {
         ("rate_hz = 100.0", "rate_hz = -1.0", "mpc.rate_hz"),
         ("horizon = 10", "horizon = 0", "mpc.horizon"),
         (
-            "roll = 0.03490658503988659",
+            "roll = 0.017453292519943295",
             "roll = 0.0",
             "tolerances.roll",
-        ),
-        (
-            "rear_slip = 0.02",
-            "rear_slip = -1.0",
-            "lqr_tolerances.rear_slip",
-        ),
-        (
-            "sideslip_max = 0.06981317007977318",
-            "sideslip_max = 0.0",
-            "bounds.sideslip_max",
         ),
         (
             "tau_add_max = 10.0",
@@ -397,7 +371,7 @@ fn bad_controller_files_name_the_field() {
             "bounds.tau_add_max",
         ),
         (
-            "lambda_rear_min = -0.4",
+            "lambda_rear_min = -0.15",
             "lambda_rear_min = 0.05",
             "bounds.lambda_rear_min",
         ),
@@ -455,11 +429,7 @@ fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
     for plant in [ModelKind::S3, ModelKind::S] {
         let mut figures = Vec::new();
         for form in [QpForm::Sparse, QpForm::Condensed] {
-            // On the tolerances the forms were compared with (with the retuned
-            // ones, a brake tolerance of 5 N m, the condensed form takes 8
-            // iterations against the sparse form's 4 on S3: its objective's
-            // left-out constant grows with the brake's weight).
-            let mut m = pre_retune();
+            let mut m = MpcSettings::default();
             m.solver.form = form;
             let r = run_kind(&s, plant, ControllerKind::Mpc(m));
             assert!(r.fall_time.is_none(), "{plant:?} {form:?} falls");

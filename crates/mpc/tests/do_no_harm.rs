@@ -172,13 +172,6 @@ fn the_cause_an_mpc_steering_before_the_brake_on_the_filter_falls_at_the_limit()
     let nominal = s.nominal_params(&truth).unwrap();
     let mut steering = MpcSettings::default();
     steering.bounds.tau_add_before_braking = true;
-    // The cause was found with the tolerances of before the retuning on the
-    // training design (those the LQR keeps: the roll at 1 deg, the yaw rate at
-    // 0.05 rad/s): the retuned MPC, following its references more loosely,
-    // steers less on the biased estimate and holds here even steering before
-    // the brake. The rule stays: with no brake to protect, steering can only
-    // add harm.
-    steering.tolerances = steering.lqr_tolerances.clone().unwrap();
     let mut on_filter = steering.clone();
     on_filter.estimator.kind = EstimatorKind::Ekf;
     let full = ControllerKind::Mpc(steering)
