@@ -393,6 +393,33 @@ fn bad_controller_files_name_the_field() {
             other => panic!("{to}: {other:?}"),
         }
     }
+    // The optional sideslip row and the LQR's own weights.
+    let with = |extra: &str, after: &str| text.replacen(after, &format!("{after}\n{extra}"), 1);
+    for (extra, after, field) in [
+        ("sideslip_max = 0.0", "[bounds]", "bounds.sideslip_max"),
+        ("sideslip_max = 2.0", "[bounds]", "bounds.sideslip_max"),
+        (
+            "[lqr_tolerances]\nroll = 0.01\nyaw_rate = 0.05\nrear_slip = 0.02\nbrake = -1.0\ntau_add = 10.0\nbrake_rate = 100.0\ntau_add_rate = 10.0\n",
+            "form = \"condensed\"",
+            "lqr_tolerances.brake",
+        ),
+    ] {
+        match MpcSettings::from_toml_str(&with(extra, after), "c.toml").map_err(root) {
+            Err(ControlError::InvalidSetting { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{extra}: {other:?}"),
+        }
+    }
+    let ok = MpcSettings::from_toml_str(
+        &with("sideslip_max = 0.07", "[bounds]").replace(
+            "disturbance_time_constant = 0.3",
+            "disturbance_time_constant = 0.3\nyaw_rate_follows_speed = true",
+        ),
+        "c.toml",
+    )
+    .unwrap();
+    assert_eq!(ok.bounds.sideslip_max, Some(0.07));
+    assert!(ok.mpc.yaw_rate_follows_speed);
+    assert!(MpcSettings::default().lqr_tolerances.is_none());
     // The [estimator] section: an unknown kind, a bad tuning value.
     let ekf = format!("{text}\n[estimator]\nkind = \"ekf\"\n");
     assert!(MpcSettings::from_toml_str(&ekf, "c.toml").is_ok());
