@@ -110,8 +110,7 @@ impl<B: Bike> Mpc<B> {
     pub fn new(settings: MpcSettings, prediction: Prediction<B>) -> Self {
         let horizon = settings.mpc.horizon;
         let mut data = Self::empty_data();
-        data.soft
-            .truncate(3 + usize::from(settings.bounds.sideslip_max.is_some()));
+        data.soft.truncate(Self::soft_rows(&settings));
         Self {
             qp: None,
             data,
@@ -367,13 +366,20 @@ impl<B: Bike> Mpc<B> {
         }
     }
 
+    /// The soft rows: the front slip angle, the rear slip, the roll band and,
+    /// with `bounds.sideslip_max`, the sideslip.
+    fn soft_rows(settings: &MpcSettings) -> usize {
+        3 + usize::from(settings.bounds.sideslip_max.is_some())
+    }
+
     /// The QP's shape for these settings.
     pub fn shape(&self) -> QpShape {
+        let n_soft = Self::soft_rows(&self.settings);
         QpShape {
             nx: NXA,
             nu: NV,
             n: self.settings.mpc.horizon,
-            n_soft: 3 + usize::from(self.settings.bounds.sideslip_max.is_some()),
+            n_soft,
             n_out: 1,
             rate_limited: vec![false, true],
             // What the rows can depend on: alpha_eq,f on the lateral kinematics and
@@ -386,12 +392,12 @@ impl<B: Bike> Mpc<B> {
                 mask(&[Y1]),
             ]
             .into_iter()
-            .take(3 + usize::from(self.settings.bounds.sideslip_max.is_some()))
+            .take(n_soft)
             .collect(),
             // The rear slip has only a lower bound.
             soft_sides: vec![(true, true), (true, false), (true, true), (true, true)]
                 .into_iter()
-                .take(3 + usize::from(self.settings.bounds.sideslip_max.is_some()))
+                .take(n_soft)
                 .collect(),
             output_masks: vec![mask(&[X1, THRD])],
             weighted: mask(&[PHI, PSID]),

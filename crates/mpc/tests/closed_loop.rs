@@ -491,3 +491,23 @@ fn root(e: ControlError) -> ControlError {
         other => other,
     }
 }
+
+/// The optional rows and references (the training design's candidate, docs/CAMPAIGNS.md):
+/// a sideslip row at 4 deg and the yaw-rate reference that follows the speed
+/// pose a QP that solves at every step, and the reference lowside holds within
+/// the loop's slide rules.
+#[test]
+fn the_sideslip_row_and_the_speed_following_yaw_rate_solve_and_hold() {
+    let s = Scenario::reference();
+    let mut m = MpcSettings::default();
+    m.bounds.sideslip_max = Some(4f64.to_radians());
+    m.mpc.yaw_rate_follows_speed = true;
+    for plant in [ModelKind::S3, ModelKind::S] {
+        let r = run_kind(&s, plant, ControllerKind::Mpc(m.clone()));
+        assert!(r.held(), "{plant:?}: {:?} {:?}", r.fall_time, r.slide);
+        assert!(r.peak_sideslip < 5f64.to_radians(), "{plant:?}");
+        let sv = r.solver.as_ref().unwrap();
+        assert_eq!(sv.statuses.get("Solved"), Some(&1000), "{plant:?}");
+        assert!(r.brake_impulse_ratio(5.0, 6.5).unwrap() > 0.3, "{plant:?}");
+    }
+}
