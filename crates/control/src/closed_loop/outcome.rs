@@ -104,8 +104,8 @@ impl Slide {
     /// own), or `|alpha_eq,f| > front_peak` (rad; no rule when `None`, a tyre
     /// without an interior peak).
     pub fn first(samples: &[Sample], max_sideslip: f64, front_peak: Option<f64>) -> Option<Self> {
-        let (x1_0, y1_0) = (samples.first()?.x[X1], samples.first()?.x[Y1]);
-        let lateral = max_sideslip.tan() * x1_0.abs();
+        let (x1_0, y1_0) = turn_velocity(samples)?;
+        let lateral = max_sideslip.tan() * x1_0;
         let af = motodyn_model::models::SIGNAL_NAMES
             .iter()
             .position(|n| *n == "alpha_eq_f");
@@ -122,6 +122,23 @@ impl Slide {
             Some(Self { time: s.t, kind })
         })
     }
+}
+
+/// The turn's own `(|x1|, y1)`: the first sample's (the run starts in it).
+fn turn_velocity(samples: &[Sample]) -> Option<(f64, f64)> {
+    samples.first().map(|s| (s.x[X1].abs(), s.x[Y1]))
+}
+
+/// The largest sideslip beyond the turn's own over `samples`,
+/// `atan(|y1 - y1_0| / x1_0)` (rad): what [`Slide::first`]'s sideslip rule
+/// bounds (0 without samples).
+pub fn peak_sideslip(samples: &[Sample]) -> f64 {
+    turn_velocity(samples).map_or(0.0, |(x1_0, y1_0)| {
+        samples
+            .iter()
+            .map(|s| (s.x[Y1] - y1_0).abs().atan2(x1_0))
+            .fold(0.0, f64::max)
+    })
 }
 
 /// A closed-loop run.

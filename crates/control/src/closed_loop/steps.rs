@@ -527,17 +527,7 @@ impl<'a, 'k, P: Bike, C: Controller + ?Sized> Loop<'a, 'k, P, C> {
         let slide = (self.s.fall_time.is_none() && !near_fall)
             .then(|| Slide::first(&self.s.samples, self.scenario.run.max_sideslip, front_peak))
             .flatten();
-        let (x1_0, y1_0) = self
-            .s
-            .samples
-            .first()
-            .map_or((f64::NAN, 0.0), |s| (s.x[X1].abs(), s.x[Y1]));
-        let peak_sideslip = self
-            .s
-            .samples
-            .iter()
-            .map(|s| (s.x[Y1] - y1_0).abs().atan2(x1_0))
-            .fold(0.0, f64::max);
+        let peak_sideslip = super::outcome::peak_sideslip(&self.s.samples);
         ClosedLoopRun {
             rear_peak_slip: motodyn_model::tyre::Tyre::rear(self.truth).peak_slip_x(),
             max_roll_deviation,
