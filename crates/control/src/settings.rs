@@ -259,6 +259,64 @@ pub struct Tolerances {
     pub brake_rate: f64,
     /// Change of the added steering torque per prediction step (N m).
     pub tau_add_rate: f64,
+    /// Optional (the MPC's alone; absent: `brake` in every turn): the brake's
+    /// tolerance grows with the believed turn's tyre utilization, from `brake`
+    /// at the first of `utilization` to `brake_near_limit.brake` at the second
+    /// (geometrically between). Near the road's limit the brake is then a
+    /// means of the MPC's like the steering, traded for the roll; on a turn
+    /// with grip to spare it follows the rider's demand.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub brake_near_limit: Option<BrakeNearLimit>,
+}
+
+/// The lowest speed at which the believed turn holds ([`Bounds::speed_floor`]).
+///
+/// At `reset` the MPC sweeps its prediction model (the bike with the rider's
+/// law and its integrator, linearized at the steady turn of the turn's roll)
+/// down from the turn's speed in steps of 0.25 m/s: the floor is the lowest
+/// speed from which every speed up to the turn's has no mode growing faster
+/// than `growth_rate`, and has a steady turn at all. Below it the rider's loop
+/// loses the roll within seconds, after the braking and beyond the MPC's
+/// horizon. The brake let through is the rider's demand down to the floor plus
+/// `2 margin`, none at the floor plus `margin`, and linear between.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedFloor {
+    /// A mode growing faster than this (1/s) is unstable (a mode at 0.05 1/s
+    /// doubles in 14 s, beyond a run).
+    pub growth_rate: f64,
+    /// Speed over the floor (m/s) where the brake ends; it fades in over the
+    /// next `margin`.
+    pub margin: f64,
+}
+
+/// The brake's tolerance near the road's limit ([`Tolerances::brake_near_limit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BrakeNearLimit {
+    /// `[from, to]`: the busier tyre's force over its peak force in the
+    /// believed turn (-) where the tolerance starts growing and where it has
+    /// reached `brake`.
+    pub utilization: [f64; 2],
+    /// The brake's tolerance at and above `utilization[1]` (N m).
+    pub brake: f64,
+}
+
+impl Tolerances {
+    /// The brake's tolerance (N m) in a turn of tyre utilization `u`
+    /// ([`Tolerances::brake_near_limit`]).
+    pub fn brake_at(&self, u: f64) -> f64 {
+        match self.brake_near_limit {
+            Some(BrakeNearLimit {
+                utilization: [lo, hi],
+                brake,
+            }) if u.is_finite() => {
+                let s = ((u - lo) / (hi - lo)).clamp(0.0, 1.0);
+                self.brake * (brake / self.brake).powf(s)
+            }
+            _ => self.brake,
+        }
+    }
 }
 
 /// Bounds.
@@ -311,6 +369,11 @@ pub struct Bounds {
     /// Absent: no such row.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sideslip_max: Option<f64>,
+    /// Optional (absent: the brake follows the demand at any speed): the speed
+    /// below which the rider's loop cannot hold the turn's roll, and the brake
+    /// let through fading above it ([`SpeedFloor`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_floor: Option<SpeedFloor>,
     /// Rear lambda soft lower limit (-).
     pub lambda_rear_min: f64,
     /// |phi - phi_t| soft limit (rad).
@@ -443,6 +506,28 @@ impl MpcSettings {
             ] {
                 positive(f, v)?;
             }
+            if let Some(n) = t.brake_near_limit {
+                let f = name(
+                    "tolerances.brake_near_limit",
+                    "lqr_tolerances.brake_near_limit",
+                );
+                if section == 1 {
+                    return Err(bad(
+                        f,
+                        n.brake,
+                        "is the MPC's alone: the LQR's weights are constant",
+                    ));
+                }
+                let [lo, hi] = n.utilization;
+                if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.5) {
+                    return Err(bad(
+                        "tolerances.brake_near_limit.utilization",
+                        if lo.is_finite() { hi } else { lo },
+                        "must be [from, to] with 0 <= from < to <= 1.5",
+                    ));
+                }
+                positive("tolerances.brake_near_limit.brake", n.brake)?;
+            }
         }
         let b = &self.bounds;
         if !(b.tau_add_max.is_finite() && b.tau_add_max >= 0.0) {
@@ -471,6 +556,10 @@ impl MpcSettings {
             ));
         }
         positive("bounds.roll_band", b.roll_band)?;
+        if let Some(f) = b.speed_floor {
+            positive("bounds.speed_floor.growth_rate", f.growth_rate)?;
+            positive("bounds.speed_floor.margin", f.margin)?;
+        }
         let e = &self.estimator;
         for (f, v) in [
             ("estimator.torque_noise", e.torque_noise),

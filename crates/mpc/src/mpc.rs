@@ -91,6 +91,12 @@ pub struct Mpc<B> {
     /// The share of `bounds.tau_add_max` the turn's tyre utilization leaves
     /// (0 to 1).
     authority: f64,
+    /// The brake's tolerance (N m) in this turn: `tolerances.brake`, or grown
+    /// with the turn's tyre utilization by `tolerances.brake_near_limit`.
+    brake_tolerance: f64,
+    /// The believed turn's speed floor (m/s, `bounds.speed_floor`), found at
+    /// `reset` ([`speed_floor`]).
+    speed_floor: Option<f64>,
     /// Whether the rider has braked in this run (the added steering torque is
     /// held at 0 until then unless `bounds.tau_add_before_braking`).
     armed: bool,
@@ -127,6 +133,8 @@ impl<B: Bike> Mpc<B> {
             turn_velocity: None,
             armed: false,
             authority: 1.0,
+            brake_tolerance: settings.tolerances.brake,
+            speed_floor: None,
             settings,
             prediction,
         }
@@ -141,13 +149,41 @@ impl<B: Bike> Mpc<B> {
     /// The turn's tyre utilization (0 to 1, the busier tyre's force over its
     /// peak force, [`motodyn_model::S::utilization`]): the added
     /// steering torque's authority falls linearly from `bounds.tau_add_max` at
-    /// the first of `bounds.tau_add_utilization` to 0 at the second.
+    /// the first of `bounds.tau_add_utilization` to 0 at the second, and the
+    /// brake's tolerance is `tolerances.brake_at(u)` (`brake_near_limit`).
     pub fn with_turn_utilization(mut self, u: f64) -> Self {
+        self.brake_tolerance = self.settings.tolerances.brake_at(u);
         self.authority = match self.settings.bounds.tau_add_utilization {
             Some([lo, hi]) if u.is_finite() => ((hi - u) / (hi - lo)).clamp(0.0, 1.0),
             _ => 1.0,
         };
         self
+    }
+
+    /// With `bounds.speed_floor`: the believed turn's floor, swept down from
+    /// `speed` (m/s) at `roll` (rad) by [`speed_floor`].
+    pub fn with_speed_floor(mut self, speed: f64, roll: f64) -> Self {
+        if let Some(f) = self.settings.bounds.speed_floor {
+            self.speed_floor = Some(speed_floor(&self.prediction, speed, roll, f.growth_rate));
+        }
+        self
+    }
+
+    /// The speed floor in use (m/s), if any.
+    pub fn speed_floor(&self) -> Option<f64> {
+        self.speed_floor
+    }
+
+    /// The share of the rider's brake demand let through at forward speed
+    /// `x1` (m/s): 1 without a floor, else fading from the floor plus twice
+    /// the margin to none at the floor plus the margin.
+    fn brake_allowed(&self, x1: f64) -> f64 {
+        match (self.speed_floor, self.settings.bounds.speed_floor) {
+            (Some(v), Some(f)) if x1.is_finite() => {
+                ((x1 - v - f.margin) / f.margin).clamp(0.0, 1.0)
+            }
+            _ => 1.0,
+        }
     }
 
     /// The front slip-angle bound is never below the turn's own `|alpha_eq,f|`
@@ -259,7 +295,7 @@ impl<B: Bike> Mpc<B> {
         d.outputs[0].g.copy_from_slice(&g_lam);
         d.outputs[0].target = bd.lambda_rear_target - lam_off;
         d.outputs[0].weight = 1.0 / (t.rear_slip * t.rear_slip);
-        d.r[V_TRW] = 1.0 / (t.brake * t.brake);
+        d.r[V_TRW] = 1.0 / (self.brake_tolerance * self.brake_tolerance);
         d.r[V_TAU] = 1.0 / (t.tau_add * t.tau_add);
         d.u_ref[V_TRW] = demand;
         d.u_ref[V_TAU] = 0.0;
@@ -451,6 +487,8 @@ impl<B: Bike> Mpc<B> {
         let floor = self.alpha_margin.map_or(0.0, |m| self.alpha_turn + m);
         let alpha_max = (self.settings.bounds.alpha_eq_front_max * self.friction.1).max(floor);
         let tau_max = self.tau_add_limit();
+        // The rider's demand as far as the speed floor lets it through.
+        let demand = demand.min(0.0) * self.brake_allowed(xa[X1]);
         self.update_data(&xa, demand, &lin, &slips, alpha_max, tau_max);
         let t_qp = Instant::now();
         if self.qp.is_none() {
@@ -527,9 +565,63 @@ pub fn status_name(s: SolverStatus) -> &'static str {
     }
 }
 
+/// The lowest speed (m/s) from which the prediction model's steady turns at
+/// `roll` (rad), swept up in steps of 0.25 m/s to `speed`, all exist and have
+/// no mode growing faster than `growth_rate` (1/s): the model linearized with
+/// the rider's law and its integrator inside, no brake and no added torque.
+/// `speed` itself if the turn there is already unstable; never below the
+/// tyre's low-speed threshold.
+pub fn speed_floor<B: Bike>(
+    prediction: &Prediction<B>,
+    speed: f64,
+    roll: f64,
+    growth_rate: f64,
+) -> f64 {
+    use motodyn_linearize::trim::{TrimOptions, steady_turn, steady_turn_from};
+    const STEP: f64 = 0.25;
+    let bike = &prediction.bike;
+    let opts = TrimOptions::default();
+    let v_min = bike.bike().params().magic_formula.v_min.max(0.5);
+    let stable = |t: &motodyn_linearize::trim::TurnTrim| {
+        let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { t.x[i] } else { 0.0 });
+        let (_, a, _) = prediction.linearize(&xa, &SVector::zeros());
+        let a = DMatrix::from_fn(NXA, NXA, |i, j| a[(i, j)]);
+        motodyn_linearize::eigen::eigenvalues(&a)
+            .is_ok_and(|ev| ev.iter().all(|l| l.re.is_finite() && l.re <= growth_rate))
+    };
+    if !(speed.is_finite() && roll.is_finite() && speed > v_min) {
+        return speed;
+    }
+    let mut prev = match steady_turn(bike, speed, roll, &opts) {
+        Ok(t) if stable(&t) => t,
+        _ => return speed,
+    };
+    let mut floor = speed;
+    let mut v = speed - STEP;
+    while v > v_min {
+        match steady_turn_from(bike, v, roll, &prev, &opts) {
+            Ok(t) if stable(&t) => {
+                floor = v;
+                prev = t;
+            }
+            _ => break,
+        }
+        v -= STEP;
+    }
+    floor
+}
+
 /// The MPC with the turn's slip-angle margin, if the settings give one.
-fn margined<B: Bike>(m: Mpc<B>, at_trim: f64, margin: Option<f64>, utilization: f64) -> Mpc<B> {
-    let m = m.with_turn_utilization(utilization);
+fn margined<B: Bike>(
+    m: Mpc<B>,
+    at_trim: f64,
+    margin: Option<f64>,
+    utilization: f64,
+    (speed, roll): (f64, f64),
+) -> Mpc<B> {
+    let m = m
+        .with_turn_utilization(utilization)
+        .with_speed_floor(speed, roll);
     match margin {
         Some(g) => m.with_alpha_margin(at_trim, g),
         None => m,
@@ -612,24 +704,28 @@ impl Controller for MpcController {
         // The busier tyre's share of its grip in the believed turn.
         let [ur, uf] = s_model.utilization(&ctx.trim.x);
         let utilization = ur.max(uf);
+        let turn_at = (ctx.trim.x[X1], turn.phi);
         self.inner = Some(match settings.mpc.prediction_model {
             ModelKind::S2 => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S2::new(p)?, s, turn)),
                 at_trim,
                 margin,
                 utilization,
+                turn_at,
             )),
             ModelKind::S => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S::new(p)?, s, turn)),
                 at_trim,
                 margin,
                 utilization,
+                turn_at,
             )),
             _ => Box::new(margined(
                 Mpc::new(settings, Prediction::new(S3::new(p)?, s, turn)),
                 at_trim,
                 margin,
                 utilization,
+                turn_at,
             )),
         });
         Ok(())

@@ -399,9 +399,34 @@ fn bad_controller_files_name_the_field() {
         ("sideslip_max = 0.0", "[bounds]", "bounds.sideslip_max"),
         ("sideslip_max = 2.0", "[bounds]", "bounds.sideslip_max"),
         (
+            "speed_floor = { growth_rate = 0.0, margin = 1.0 }",
+            "\n[bounds]",
+            "bounds.speed_floor.growth_rate",
+        ),
+        (
+            "speed_floor = { growth_rate = 0.05, margin = -1.0 }",
+            "\n[bounds]",
+            "bounds.speed_floor.margin",
+        ),
+        (
             "[lqr_tolerances]\nroll = 0.01\nyaw_rate = 0.05\nrear_slip = 0.02\nbrake = -1.0\ntau_add = 10.0\nbrake_rate = 100.0\ntau_add_rate = 10.0\n",
             "form = \"condensed\"",
             "lqr_tolerances.brake",
+        ),
+        (
+            "brake_near_limit = { utilization = [0.9, 0.8], brake = 100.0 }",
+            "\n[tolerances]",
+            "tolerances.brake_near_limit.utilization",
+        ),
+        (
+            "brake_near_limit = { utilization = [0.8, 0.95], brake = 0.0 }",
+            "\n[tolerances]",
+            "tolerances.brake_near_limit.brake",
+        ),
+        (
+            "[lqr_tolerances]\nroll = 0.01\nyaw_rate = 0.05\nrear_slip = 0.02\nbrake = 1.0\ntau_add = 10.0\nbrake_rate = 100.0\ntau_add_rate = 10.0\nbrake_near_limit = { utilization = [0.8, 0.95], brake = 100.0 }\n",
+            "form = \"condensed\"",
+            "lqr_tolerances.brake_near_limit",
         ),
     ] {
         match MpcSettings::from_toml_str(&with(extra, after), "c.toml").map_err(root) {
@@ -420,6 +445,26 @@ fn bad_controller_files_name_the_field() {
     assert_eq!(ok.bounds.sideslip_max, Some(0.07));
     assert!(ok.mpc.yaw_rate_follows_speed);
     assert!(MpcSettings::default().lqr_tolerances.is_none());
+    // The brake's tolerance near the limit: `brake` up to the first
+    // utilization, the near-limit one from the second, geometric between.
+    let near = MpcSettings::from_toml_str(
+        &with(
+            "brake_near_limit = { utilization = [0.8, 0.95], brake = 80.0 }",
+            "\n[tolerances]",
+        )
+        .replacen("\nbrake = 100.0", "\nbrake = 5.0", 1),
+        "c.toml",
+    )
+    .unwrap();
+    let t = &near.tolerances;
+    assert_eq!(t.brake, 5.0, "the first `brake` is the tolerance's own");
+    assert_eq!(t.brake_at(0.5), 5.0);
+    assert_eq!(t.brake_at(0.8), 5.0);
+    assert!((t.brake_at(0.875) - (5.0f64 * 80.0).sqrt()).abs() < 1e-9);
+    assert!((t.brake_at(0.95) - 80.0).abs() < 1e-9);
+    assert!((t.brake_at(1.2) - 80.0).abs() < 1e-9);
+    assert_eq!(t.brake_at(f64::NAN), 5.0);
+    assert_eq!(MpcSettings::default().tolerances.brake_at(0.99), 100.0);
     // The [estimator] section: an unknown kind, a bad tuning value.
     let ekf = format!("{text}\n[estimator]\nkind = \"ekf\"\n");
     assert!(MpcSettings::from_toml_str(&ekf, "c.toml").is_ok());
@@ -510,4 +555,82 @@ fn the_sideslip_row_and_the_speed_following_yaw_rate_solve_and_hold() {
         assert_eq!(sv.statuses.get("Solved"), Some(&1000), "{plant:?}");
         assert!(r.brake_impulse_ratio(5.0, 6.5).unwrap() > 0.3, "{plant:?}");
     }
+}
+
+/// The speed floor (`bounds.speed_floor`) is where the rider's loop loses the
+/// turn: swept on the prediction model (S3 with the rider's law), a 31 deg turn
+/// on the nominal road has its floor between 6 and 8 m/s, and on plant S3 the
+/// rider alone with no brake holds that turn from 1 m/s above the floor through
+/// the run and falls from 1.5 m/s below it. A hard brake at 11.3 m/s and 38.7
+/// deg (training case 33 of the 1000-case seed-7 design, on the nominal road)
+/// takes the bike below its floor: on plant S the MPC that follows the demand
+/// falls after the braking, the same MPC with the floor lets less brake through
+/// and holds. (On plant S3 both hold that case.)
+#[test]
+fn the_speed_floor_is_where_the_riders_loop_loses_the_turn_and_the_mpc_stops_braking_above_it() {
+    use motodyn_control::prediction::Prediction;
+    use motodyn_linearize::trim::{TrimOptions, steady_turn};
+    use motodyn_model::laws::TurnReference;
+    use motodyn_model::{Params, S3};
+    let base = Scenario::reference();
+    let roll = -31f64.to_radians();
+    let bike = S3::new(Params::default()).unwrap();
+    let t = steady_turn(&bike, 20.0, roll, &TrimOptions::default()).unwrap();
+    let turn = TurnReference {
+        phi: t.roll,
+        delta: t.delta,
+        psid: t.psid,
+        tau: t.tau,
+    };
+    let floor =
+        motodyn_mpc::mpc::speed_floor(&Prediction::new(bike, &base, turn), 20.0, roll, 0.05);
+    assert!((6.0..8.0).contains(&floor), "{floor}");
+    let mut coasting = base.clone();
+    coasting.turn.roll = roll;
+    coasting.brake.torques = vec![0.0; coasting.brake.torques.len()];
+    for (speed, holds) in [(floor + 1.0, true), (floor - 1.5, false)] {
+        coasting.turn.speed = speed;
+        let r = run_kind(&coasting, ModelKind::S3, ControllerKind::Rider);
+        assert_eq!(
+            r.held(),
+            holds,
+            "from {speed} m/s: {:?} {:?}",
+            r.fall_time,
+            r.near_fall
+        );
+    }
+    // Training case 33: a hard, quick brake in a slow, deep turn.
+    let mut slow = base.clone();
+    slow.turn.speed = 11.3;
+    slow.turn.roll = -38.7f64.to_radians();
+    slow.brake.times = vec![5.0, 5.79, 6.29];
+    slow.brake.torques = vec![0.0, -877.0, 0.0];
+    let follows = MpcSettings::from_toml_str(
+        &motodyn_control::settings::MPC_TOML
+            .replacen("\nbrake = 100.0", "\nbrake = 5.0", 1)
+            .replacen(
+                "\nroll = 0.017453292519943295",
+                "\nroll = 0.03490658503988659",
+                1,
+            )
+            .replacen("\nyaw_rate = 0.05", "\nyaw_rate = 0.5", 1)
+            .replacen("\nrear_slip = 0.02", "\nrear_slip = 1.0", 1)
+            .replacen("\nlambda_rear_min = -0.15", "\nlambda_rear_min = -0.4", 1),
+        "follows.toml",
+    )
+    .unwrap();
+    let mut floored = follows.clone();
+    floored.bounds.speed_floor = Some(motodyn_control::settings::SpeedFloor {
+        growth_rate: 0.05,
+        margin: 1.0,
+    });
+    let a = run_kind(&slow, ModelKind::S, ControllerKind::Mpc(follows));
+    let b = run_kind(&slow, ModelKind::S, ControllerKind::Mpc(floored));
+    let (ra, rb) = (
+        a.brake_impulse_ratio(5.0, 6.29).unwrap(),
+        b.brake_impulse_ratio(5.0, 6.29).unwrap(),
+    );
+    assert!(!a.held(), "following the demand holds: ratio {ra}");
+    assert!(b.held(), "the floor falls: ratio {rb} {:?}", b.fall_time);
+    assert!(rb < ra - 0.05 && rb > 0.0, "{rb} against {ra}");
 }
