@@ -95,8 +95,12 @@ pub struct Mpc<B> {
     /// with the turn's tyre utilization by `tolerances.brake_near_limit`.
     brake_tolerance: f64,
     /// The believed turn's speed floor (m/s, `bounds.speed_floor`), found at
-    /// `reset` ([`speed_floor`]).
+    /// `reset` ([`speed_floor`]) and again when the prediction model's friction
+    /// has moved by more than 0.02 since.
     speed_floor: Option<f64>,
+    /// The turn the floor is swept at (speed m/s, roll rad) and the prediction
+    /// model's friction scale it was swept with.
+    floor_at: Option<(f64, f64, f64)>,
     /// Whether the rider has braked in this run (the added steering torque is
     /// held at 0 until then unless `bounds.tau_add_before_braking`).
     armed: bool,
@@ -135,6 +139,7 @@ impl<B: Bike> Mpc<B> {
             authority: 1.0,
             brake_tolerance: settings.tolerances.brake,
             speed_floor: None,
+            floor_at: None,
             settings,
             prediction,
         }
@@ -165,6 +170,7 @@ impl<B: Bike> Mpc<B> {
     pub fn with_speed_floor(mut self, speed: f64, roll: f64) -> Self {
         if let Some(f) = self.settings.bounds.speed_floor {
             self.speed_floor = Some(speed_floor(&self.prediction, speed, roll, f.growth_rate));
+            self.floor_at = Some((speed, roll, self.friction.0));
         }
         self
     }
@@ -216,6 +222,14 @@ impl<B: Bike> Mpc<B> {
             p.scale_friction(mu);
             self.prediction.bike = self.prediction.bike.with_params(p)?;
             self.friction.0 = mu;
+            // The floor of the road as now believed.
+            if let (Some((speed, roll, at)), Some(f)) =
+                (self.floor_at, self.settings.bounds.speed_floor)
+                && (mu - at).abs() > 0.02
+            {
+                self.speed_floor = Some(speed_floor(&self.prediction, speed, roll, f.growth_rate));
+                self.floor_at = Some((speed, roll, mu));
+            }
             // The model-error estimate is relative to the model: keep the
             // corrected drift at the last state (model plus disturbance) as it
             // was, so that only what the new friction changes elsewhere (the

@@ -634,3 +634,44 @@ fn the_speed_floor_is_where_the_riders_loop_loses_the_turn_and_the_mpc_stops_bra
     assert!(b.held(), "the floor falls: ratio {rb} {:?}", b.fall_time);
     assert!(rb < ra - 0.05 && rb > 0.0, "{rb} against {ra}");
 }
+
+/// The speed floor follows the friction the MPC is told: a 34.8 deg turn at
+/// 28 m/s holds on the nominal road down to well below that speed, and on a
+/// road of 0.73 (training case 50 of the 1000-case seed-7 design) is already
+/// unstable at its own speed, so the floor is the turn's speed and no brake is
+/// let through. An estimate of 0.73 (sd 0.01) moves the floor there.
+#[test]
+fn the_speed_floor_follows_the_friction_the_mpc_learns() {
+    use motodyn_control::estimator::Friction;
+    use motodyn_control::prediction::Prediction;
+    use motodyn_linearize::trim::{TrimOptions, steady_turn};
+    use motodyn_model::laws::TurnReference;
+    use motodyn_model::{Params, S3};
+    let s = Scenario::reference();
+    let (speed, roll) = (28.1, -34.8f64.to_radians());
+    let bike = S3::new(Params::default()).unwrap();
+    let t = steady_turn(&bike, speed, roll, &TrimOptions::default()).unwrap();
+    let turn = TurnReference {
+        phi: t.roll,
+        delta: t.delta,
+        psid: t.psid,
+        tau: t.tau,
+    };
+    let mut settings = MpcSettings::default();
+    settings.bounds.speed_floor = Some(motodyn_control::settings::SpeedFloor {
+        growth_rate: 0.05,
+        margin: 1.0,
+    });
+    let mut m = motodyn_mpc::mpc::Mpc::new(settings, Prediction::new(bike, &s, turn))
+        .with_speed_floor(speed, roll);
+    let nominal = m.speed_floor().unwrap();
+    assert!(nominal < 12.0, "{nominal}");
+    m.set_friction(Some(Friction {
+        scale: 0.73,
+        sd: 0.01,
+    }))
+    .unwrap();
+    assert!((m.friction().0 - 0.73).abs() < 0.01, "{:?}", m.friction());
+    let learned = m.speed_floor().unwrap();
+    assert_eq!(learned, speed, "the turn is unstable at 0.73: {learned}");
+}
