@@ -553,6 +553,14 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
     for c in &train.cases {
         assert!(!wide.cases.contains(c) && !honest.cases.contains(c));
     }
+    // The large one: the same axes, 1000 cases, none of the shipped ones.
+    let large = Campaign::load("campaigns/lowside-wide-train-1000.toml").unwrap();
+    assert_eq!(large.cases.len(), 1000);
+    assert_eq!(large.file.axes, wide.file.axes);
+    assert_eq!(large.file.controllers.len(), wide.file.controllers.len());
+    for c in &large.cases {
+        assert!(!wide.cases.contains(c) && !honest.cases.contains(c) && !train.cases.contains(c));
+    }
     // And the honest one's: the wide honest campaign's axes, controllers and
     // belief on the training design's speed, roll and brake.
     let honest_train = Campaign::load("campaigns/lowside-wide-honest-train.toml").unwrap();
@@ -593,7 +601,9 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
     let dir = tmp("before");
     std::fs::create_dir_all(&dir).unwrap();
     let settings = dir.join("mpc-then.toml");
-    let then = motodyn_control::settings::MPC_TOML
+    // The MPC of then: the file before the training design, less what came
+    // after.
+    let then = motodyn_control::settings::MPC_BEFORE_TRAINING_TOML
         .replace(
             "disturbance_time_constant = 0.3",
             "disturbance_time_constant = 0.0",
@@ -608,7 +618,7 @@ fn the_envelope_campaign_gives_the_numbers_it_gave_before_truth_and_belief_were_
         .filter(|l| !l.starts_with("tau_add_utilization"))
         .collect::<Vec<_>>()
         .join("\n");
-    assert_ne!(then, motodyn_control::settings::MPC_TOML);
+    assert_ne!(then, motodyn_control::settings::MPC_BEFORE_TRAINING_TOML);
     std::fs::write(&settings, then).unwrap();
     let text = std::fs::read_to_string("campaigns/lowside-envelope.toml")
         .unwrap()

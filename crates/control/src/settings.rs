@@ -15,6 +15,11 @@ use std::path::Path;
 /// The shipped settings, `scenarios/mpc.toml`.
 pub const MPC_TOML: &str = include_str!("../../../scenarios/mpc.toml");
 
+/// The MPC as it was tuned on the envelope campaign, before the training
+/// design (`scenarios/mpc-before-training.toml`).
+pub const MPC_BEFORE_TRAINING_TOML: &str =
+    include_str!("../../../scenarios/mpc-before-training.toml");
+
 /// All controller settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -259,14 +264,15 @@ pub struct Tolerances {
     pub brake_rate: f64,
     /// Change of the added steering torque per prediction step (N m).
     pub tau_add_rate: f64,
-    /// Optional (the MPC's alone; absent: `brake` in every turn): the brake's
-    /// tolerance grows with the believed turn's tyre utilization, from `brake`
-    /// at the first of `utilization` to `brake_near_limit.brake` at the second
-    /// (geometrically between). Near the road's limit the brake is then a
-    /// means of the MPC's like the steering, traded for the roll; on a turn
-    /// with grip to spare it follows the rider's demand.
+    /// Optional (the MPC's alone; absent: these tolerances in every turn):
+    /// the roll's, the yaw rate's and the brake's tolerances move with the
+    /// believed turn's tyre utilization, from these at the first of
+    /// `near_limit.utilization` to `near_limit`'s at the second
+    /// (geometrically between). With grip to spare the brake follows the
+    /// rider's demand; near the road's limit the roll is held tightly and the
+    /// brake is a means, traded for it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub brake_near_limit: Option<BrakeNearLimit>,
+    pub near_limit: Option<NearLimit>,
 }
 
 /// The lowest speed at which the believed turn holds ([`Bounds::speed_floor`]).
@@ -290,31 +296,36 @@ pub struct SpeedFloor {
     pub margin: f64,
 }
 
-/// The brake's tolerance near the road's limit ([`Tolerances::brake_near_limit`]).
+/// The tolerances near the road's limit ([`Tolerances::near_limit`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct BrakeNearLimit {
+pub struct NearLimit {
     /// `[from, to]`: the busier tyre's force over its peak force in the
-    /// believed turn (-) where the tolerance starts growing and where it has
-    /// reached `brake`.
+    /// believed turn (-) where the tolerances start moving and where they
+    /// have reached these.
     pub utilization: [f64; 2],
-    /// The brake's tolerance at and above `utilization[1]` (N m).
+    /// Roll about the turn's (rad) at and above `utilization[1]`.
+    pub roll: f64,
+    /// Yaw rate about the turn's (rad/s) at and above `utilization[1]`.
+    pub yaw_rate: f64,
+    /// Applied brake about the rider's demand (N m) at and above
+    /// `utilization[1]`.
     pub brake: f64,
 }
 
 impl Tolerances {
-    /// The brake's tolerance (N m) in a turn of tyre utilization `u`
-    /// ([`Tolerances::brake_near_limit`]).
-    pub fn brake_at(&self, u: f64) -> f64 {
-        match self.brake_near_limit {
-            Some(BrakeNearLimit {
-                utilization: [lo, hi],
-                brake,
-            }) if u.is_finite() => {
+    /// The roll's (rad), the yaw rate's (rad/s) and the brake's (N m)
+    /// tolerances in a turn of tyre utilization `u` ([`Tolerances::near_limit`]).
+    pub fn at_utilization(&self, u: f64) -> [f64; 3] {
+        let here = [self.roll, self.yaw_rate, self.brake];
+        match self.near_limit {
+            Some(n) if u.is_finite() => {
+                let [lo, hi] = n.utilization;
                 let s = ((u - lo) / (hi - lo)).clamp(0.0, 1.0);
-                self.brake * (brake / self.brake).powf(s)
+                let there = [n.roll, n.yaw_rate, n.brake];
+                std::array::from_fn(|i| here[i] * (there[i] / here[i]).powf(s))
             }
-            _ => self.brake,
+            _ => here,
         }
     }
 }
@@ -406,6 +417,17 @@ impl Default for MpcSettings {
 }
 
 impl MpcSettings {
+    /// The MPC as it was before the training design
+    /// (`scenarios/mpc-before-training.toml`): the figures and the causes shown
+    /// with it stay reproducible.
+    pub fn before_training() -> Self {
+        Self::from_toml_str(
+            MPC_BEFORE_TRAINING_TOML,
+            "scenarios/mpc-before-training.toml",
+        )
+        .expect("the kept controller settings are valid (tested)")
+    }
+
     /// Parse and validate.
     ///
     /// # Errors
@@ -506,11 +528,8 @@ impl MpcSettings {
             ] {
                 positive(f, v)?;
             }
-            if let Some(n) = t.brake_near_limit {
-                let f = name(
-                    "tolerances.brake_near_limit",
-                    "lqr_tolerances.brake_near_limit",
-                );
+            if let Some(n) = t.near_limit {
+                let f = name("tolerances.near_limit", "lqr_tolerances.near_limit");
                 if section == 1 {
                     return Err(bad(
                         f,
@@ -521,12 +540,14 @@ impl MpcSettings {
                 let [lo, hi] = n.utilization;
                 if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.5) {
                     return Err(bad(
-                        "tolerances.brake_near_limit.utilization",
+                        "tolerances.near_limit.utilization",
                         if lo.is_finite() { hi } else { lo },
                         "must be [from, to] with 0 <= from < to <= 1.5",
                     ));
                 }
-                positive("tolerances.brake_near_limit.brake", n.brake)?;
+                positive("tolerances.near_limit.roll", n.roll)?;
+                positive("tolerances.near_limit.yaw_rate", n.yaw_rate)?;
+                positive("tolerances.near_limit.brake", n.brake)?;
             }
         }
         let b = &self.bounds;

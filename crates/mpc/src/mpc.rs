@@ -91,9 +91,10 @@ pub struct Mpc<B> {
     /// The share of `bounds.tau_add_max` the turn's tyre utilization leaves
     /// (0 to 1).
     authority: f64,
-    /// The brake's tolerance (N m) in this turn: `tolerances.brake`, or grown
-    /// with the turn's tyre utilization by `tolerances.brake_near_limit`.
-    brake_tolerance: f64,
+    /// The roll's (rad), yaw rate's (rad/s) and brake's (N m) tolerances in
+    /// this turn: `[tolerances]`, or moved with the turn's tyre utilization by
+    /// `tolerances.near_limit`.
+    turn_tolerances: [f64; 3],
     /// The believed turn's speed floor (m/s, `bounds.speed_floor`), found at
     /// `reset` ([`speed_floor`]) and again when the prediction model's friction
     /// has moved by more than 0.02 since.
@@ -137,7 +138,7 @@ impl<B: Bike> Mpc<B> {
             turn_velocity: None,
             armed: false,
             authority: 1.0,
-            brake_tolerance: settings.tolerances.brake,
+            turn_tolerances: settings.tolerances.at_utilization(0.0),
             speed_floor: None,
             floor_at: None,
             settings,
@@ -155,9 +156,10 @@ impl<B: Bike> Mpc<B> {
     /// peak force, [`motodyn_model::S::utilization`]): the added
     /// steering torque's authority falls linearly from `bounds.tau_add_max` at
     /// the first of `bounds.tau_add_utilization` to 0 at the second, and the
-    /// brake's tolerance is `tolerances.brake_at(u)` (`brake_near_limit`).
+    /// roll's, yaw rate's and brake's tolerances are
+    /// `tolerances.at_utilization(u)` (`tolerances.near_limit`).
     pub fn with_turn_utilization(mut self, u: f64) -> Self {
-        self.brake_tolerance = self.settings.tolerances.brake_at(u);
+        self.turn_tolerances = self.settings.tolerances.at_utilization(u);
         self.authority = match self.settings.bounds.tau_add_utilization {
             Some([lo, hi]) if u.is_finite() => ((hi - u) / (hi - lo)).clamp(0.0, 1.0),
             _ => 1.0,
@@ -292,9 +294,10 @@ impl<B: Bike> Mpc<B> {
         let bd = &s.bounds;
         d.q.fill(0.0);
         d.x_ref.fill(0.0);
-        d.q[PHI] = 1.0 / (t.roll * t.roll);
+        let [tol_roll, tol_yaw_rate, tol_brake] = self.turn_tolerances;
+        d.q[PHI] = 1.0 / (tol_roll * tol_roll);
         d.x_ref[PHI] = turn.phi;
-        d.q[PSID] = 1.0 / (t.yaw_rate * t.yaw_rate);
+        d.q[PSID] = 1.0 / (tol_yaw_rate * tol_yaw_rate);
         d.x_ref[PSID] = match self.turn_velocity {
             // The turn's roll at the speed now (at most three times the turn's
             // yaw rate: below a third of the speed the reference stops growing).
@@ -309,7 +312,7 @@ impl<B: Bike> Mpc<B> {
         d.outputs[0].g.copy_from_slice(&g_lam);
         d.outputs[0].target = bd.lambda_rear_target - lam_off;
         d.outputs[0].weight = 1.0 / (t.rear_slip * t.rear_slip);
-        d.r[V_TRW] = 1.0 / (self.brake_tolerance * self.brake_tolerance);
+        d.r[V_TRW] = 1.0 / (tol_brake * tol_brake);
         d.r[V_TAU] = 1.0 / (t.tau_add * t.tau_add);
         d.u_ref[V_TRW] = demand;
         d.u_ref[V_TAU] = 0.0;

@@ -153,7 +153,8 @@ fn the_mpc_on_a_road_less_grippy_than_it_assumes_holds_with_its_model_error_esti
         "{:?}",
         rider.fall_time
     );
-    let mut steering = MpcSettings::default();
+    // The cause, shown in the MPC as it was tuned when it was found.
+    let mut steering = MpcSettings::before_training();
     steering.bounds.tau_add_before_braking = true;
     let mut without = steering.clone();
     without.mpc.disturbance_time_constant = 0.0;

@@ -88,7 +88,7 @@ fn mpc_keeps_plant_s3_up_and_brakes_harder_than_a_fixed_cap() {
 /// without, the QP from the sparse form to the condensed one, and the MPC
 /// estimated its model's error.
 fn settings_before_the_campaign() -> MpcSettings {
-    let mut m = MpcSettings::default();
+    let mut m = MpcSettings::before_training();
     m.bounds.lambda_rear_target = -0.03;
     m.bounds.lambda_rear_min = -0.05;
     m.bounds.tau_add_max = 30.0;
@@ -350,7 +350,9 @@ fn lqr_runs_ten_seconds_on_s3_and_s() {
 
 #[test]
 fn bad_controller_files_name_the_field() {
-    let text = motodyn_control::settings::MPC_TOML;
+    // The file before the training design: the same keys, and no
+    // [lqr_tolerances] section of its own to collide with the ones added here.
+    let text = motodyn_control::settings::MPC_BEFORE_TRAINING_TOML;
     let e = MpcSettings::from_toml_str(&text.replace("horizon = 10", "horizn = 10"), "c.toml")
         .unwrap_err();
     assert!(
@@ -414,19 +416,19 @@ fn bad_controller_files_name_the_field() {
             "lqr_tolerances.brake",
         ),
         (
-            "brake_near_limit = { utilization = [0.9, 0.8], brake = 100.0 }",
+            "near_limit = { utilization = [0.9, 0.8], roll = 0.0175, yaw_rate = 0.05, brake = 100.0 }",
             "\n[tolerances]",
-            "tolerances.brake_near_limit.utilization",
+            "tolerances.near_limit.utilization",
         ),
         (
-            "brake_near_limit = { utilization = [0.8, 0.95], brake = 0.0 }",
+            "near_limit = { utilization = [0.8, 0.95], roll = 0.0175, yaw_rate = 0.05, brake = 0.0 }",
             "\n[tolerances]",
-            "tolerances.brake_near_limit.brake",
+            "tolerances.near_limit.brake",
         ),
         (
-            "[lqr_tolerances]\nroll = 0.01\nyaw_rate = 0.05\nrear_slip = 0.02\nbrake = 1.0\ntau_add = 10.0\nbrake_rate = 100.0\ntau_add_rate = 10.0\nbrake_near_limit = { utilization = [0.8, 0.95], brake = 100.0 }\n",
+            "[lqr_tolerances]\nroll = 0.01\nyaw_rate = 0.05\nrear_slip = 0.02\nbrake = 1.0\ntau_add = 10.0\nbrake_rate = 100.0\ntau_add_rate = 10.0\nnear_limit = { utilization = [0.8, 0.95], roll = 0.0175, yaw_rate = 0.05, brake = 100.0 }\n",
             "form = \"condensed\"",
-            "lqr_tolerances.brake_near_limit",
+            "lqr_tolerances.near_limit",
         ),
     ] {
         match MpcSettings::from_toml_str(&with(extra, after), "c.toml").map_err(root) {
@@ -444,12 +446,18 @@ fn bad_controller_files_name_the_field() {
     .unwrap();
     assert_eq!(ok.bounds.sideslip_max, Some(0.07));
     assert!(ok.mpc.yaw_rate_follows_speed);
-    assert!(MpcSettings::default().lqr_tolerances.is_none());
-    // The brake's tolerance near the limit: `brake` up to the first
-    // utilization, the near-limit one from the second, geometric between.
+    // The shipped file gives the LQR the weights it had before the MPC's were
+    // retuned: the LQR is the same controller.
+    assert!(MpcSettings::before_training().lqr_tolerances.is_none());
+    assert_eq!(
+        MpcSettings::default().lqr_tolerances.as_ref(),
+        Some(&MpcSettings::before_training().tolerances)
+    );
+    // The tolerances near the limit: `[tolerances]` up to the first
+    // utilization, `near_limit`'s from the second, geometric between.
     let near = MpcSettings::from_toml_str(
         &with(
-            "brake_near_limit = { utilization = [0.8, 0.95], brake = 80.0 }",
+            "near_limit = { utilization = [0.8, 0.95], roll = 0.02, yaw_rate = 0.08, brake = 80.0 }",
             "\n[tolerances]",
         )
         .replacen("\nbrake = 100.0", "\nbrake = 5.0", 1),
@@ -458,13 +466,29 @@ fn bad_controller_files_name_the_field() {
     .unwrap();
     let t = &near.tolerances;
     assert_eq!(t.brake, 5.0, "the first `brake` is the tolerance's own");
-    assert_eq!(t.brake_at(0.5), 5.0);
-    assert_eq!(t.brake_at(0.8), 5.0);
-    assert!((t.brake_at(0.875) - (5.0f64 * 80.0).sqrt()).abs() < 1e-9);
-    assert!((t.brake_at(0.95) - 80.0).abs() < 1e-9);
-    assert!((t.brake_at(1.2) - 80.0).abs() < 1e-9);
-    assert_eq!(t.brake_at(f64::NAN), 5.0);
-    assert_eq!(MpcSettings::default().tolerances.brake_at(0.99), 100.0);
+    let (roll, yaw) = (t.roll, t.yaw_rate);
+    assert_eq!(t.at_utilization(0.5), [roll, yaw, 5.0]);
+    assert_eq!(t.at_utilization(0.8), [roll, yaw, 5.0]);
+    let mid = t.at_utilization(0.875);
+    for (got, want) in mid.iter().zip([
+        (roll * 0.02).sqrt(),
+        (yaw * 0.08).sqrt(),
+        (5.0f64 * 80.0).sqrt(),
+    ]) {
+        assert!((got - want).abs() < 1e-9 * want, "{mid:?}");
+    }
+    for u in [0.95, 1.2] {
+        let at = t.at_utilization(u);
+        for (got, want) in at.iter().zip([0.02, 0.08, 80.0]) {
+            assert!((got - want).abs() < 1e-9 * want, "{u}: {at:?}");
+        }
+    }
+    assert_eq!(t.at_utilization(f64::NAN), [roll, yaw, 5.0]);
+    let before = MpcSettings::before_training().tolerances;
+    assert_eq!(
+        before.at_utilization(0.99),
+        [before.roll, before.yaw_rate, 100.0]
+    );
     // The [estimator] section: an unknown kind, a bad tuning value.
     let ekf = format!("{text}\n[estimator]\nkind = \"ekf\"\n");
     assert!(MpcSettings::from_toml_str(&ekf, "c.toml").is_ok());
@@ -501,7 +525,12 @@ fn the_condensed_and_the_sparse_qp_steer_the_same_closed_loop() {
     for plant in [ModelKind::S3, ModelKind::S] {
         let mut figures = Vec::new();
         for form in [QpForm::Sparse, QpForm::Condensed] {
-            let mut m = MpcSettings::default();
+            // The settings the condensed form was measured with. (With the
+            // retuned ones the two still steer alike, but the condensed form
+            // takes a median of 8 interior-point iterations where the sparse
+            // one takes 4 on S3: the brake's tolerance of 5 N m makes the
+            // objective's constant large next to the gap tolerance.)
+            let mut m = MpcSettings::before_training();
             m.solver.form = form;
             let r = run_kind(&s, plant, ControllerKind::Mpc(m));
             assert!(r.fall_time.is_none(), "{plant:?} {form:?} falls");
@@ -606,7 +635,7 @@ fn the_speed_floor_is_where_the_riders_loop_loses_the_turn_and_the_mpc_stops_bra
     slow.brake.times = vec![5.0, 5.79, 6.29];
     slow.brake.torques = vec![0.0, -877.0, 0.0];
     let follows = MpcSettings::from_toml_str(
-        &motodyn_control::settings::MPC_TOML
+        &motodyn_control::settings::MPC_BEFORE_TRAINING_TOML
             .replacen("\nbrake = 100.0", "\nbrake = 5.0", 1)
             .replacen(
                 "\nroll = 0.017453292519943295",

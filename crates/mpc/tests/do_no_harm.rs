@@ -170,7 +170,8 @@ fn the_cause_an_mpc_steering_before_the_brake_on_the_filter_falls_at_the_limit()
     });
     s.validate().unwrap();
     let nominal = s.nominal_params(&truth).unwrap();
-    let mut steering = MpcSettings::default();
+    // The cause, shown in the MPC as it was tuned when it was found.
+    let mut steering = MpcSettings::before_training();
     steering.bounds.tau_add_before_braking = true;
     let mut on_filter = steering.clone();
     on_filter.estimator.kind = EstimatorKind::Ekf;
@@ -180,8 +181,9 @@ fn the_cause_an_mpc_steering_before_the_brake_on_the_filter_falls_at_the_limit()
     let filtered = ControllerKind::Mpc(on_filter.clone())
         .run(&s, &truth, &nominal, ModelKind::S)
         .unwrap();
-    let mut shipped_settings = on_filter;
-    shipped_settings.bounds.tau_add_before_braking = false;
+    let mut shipped_settings = MpcSettings::default();
+    shipped_settings.estimator.kind = EstimatorKind::Ekf;
+    assert!(!shipped_settings.bounds.tau_add_before_braking);
     let shipped = ControllerKind::Mpc(shipped_settings)
         .run(&s, &truth, &nominal, ModelKind::S)
         .unwrap();
