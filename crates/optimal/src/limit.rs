@@ -946,8 +946,9 @@ pub struct LimitSolution {
     /// The solution that rides in the loop (the restricted one, or the relaxed
     /// one where no command had to move).
     pub solution: crate::Solution,
-    /// The relaxed problem's speed drop (m/s): an upper bound for every
-    /// controller with the loop's authority.
+    /// The relaxed problem's speed drop (m/s), at least the restricted
+    /// solution's (a feasible point of it): an upper bound for every
+    /// controller with the loop's authority, as far as a local solve finds.
     pub relaxed_speed_drop: f64,
     /// The speed drop of [`LimitSolution::solution`] (m/s): the forward speed at
     /// the first node minus at the last.
@@ -1017,9 +1018,15 @@ impl<B: Bike + Sync> Limit<B> {
         self.start_point = first;
         self.start_multipliers = None;
         let restricted = restricted?;
+        let speed_drop = self.speed_drop(&restricted.x);
         Ok(LimitSolution {
-            speed_drop: self.speed_drop(&restricted.x),
-            relaxed_speed_drop,
+            speed_drop,
+            // Both solves are local: a restricted optimum is a feasible point
+            // of the relaxed problem, so the relaxed problem's optimum is at
+            // least its speed drop, even where the relaxed solve stopped at a
+            // lower KKT point (3.6e-5 m/s lower on the 5.3 s S3 lowside from
+            // the retuned MPC's run, tests/optimal.rs).
+            relaxed_speed_drop: relaxed_speed_drop.max(speed_drop),
             restricted: true,
             iterations: relaxed.iterations + restricted.iterations,
             solve_s: relaxed.solve_s + restricted.solve_s,
