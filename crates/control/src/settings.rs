@@ -294,6 +294,11 @@ pub struct SpeedFloor {
     /// Speed over the floor (m/s) where the brake ends; it fades in over the
     /// next `margin`.
     pub margin: f64,
+    /// A turn whose loop already grows faster than `growth_rate` at its own
+    /// speed: `false` (the default), its floor is its speed and it gets no
+    /// brake; `true`, it gets no floor (the brake follows the other rules).
+    #[serde(default)]
+    pub unstable_turn_brakes: bool,
 }
 
 /// The tolerances near the road's limit ([`Tolerances::near_limit`]).

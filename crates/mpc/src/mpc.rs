@@ -171,7 +171,7 @@ impl<B: Bike> Mpc<B> {
     /// `speed` (m/s) at `roll` (rad) by [`speed_floor`].
     pub fn with_speed_floor(mut self, speed: f64, roll: f64) -> Self {
         if let Some(f) = self.settings.bounds.speed_floor {
-            self.speed_floor = Some(speed_floor(&self.prediction, speed, roll, f.growth_rate));
+            self.speed_floor = floor_of(&self.prediction, speed, roll, f);
             self.floor_at = Some((speed, roll, self.friction.0));
         }
         self
@@ -229,7 +229,7 @@ impl<B: Bike> Mpc<B> {
                 (self.floor_at, self.settings.bounds.speed_floor)
                 && (mu - at).abs() > 0.02
             {
-                self.speed_floor = Some(speed_floor(&self.prediction, speed, roll, f.growth_rate));
+                self.speed_floor = floor_of(&self.prediction, speed, roll, f);
                 self.floor_at = Some((speed, roll, mu));
             }
             // The model-error estimate is relative to the model: keep the
@@ -580,6 +580,18 @@ pub fn status_name(s: SolverStatus) -> &'static str {
         SolverStatus::InsufficientProgress => "InsufficientProgress",
         SolverStatus::CallbackTerminated => "CallbackTerminated",
     }
+}
+
+/// The floor in use for `bounds.speed_floor = f`: [`speed_floor`], or none
+/// for a turn already unstable at its own speed when `f.unstable_turn_brakes`.
+fn floor_of<B: Bike>(
+    prediction: &Prediction<B>,
+    speed: f64,
+    roll: f64,
+    f: motodyn_control::settings::SpeedFloor,
+) -> Option<f64> {
+    let floor = speed_floor(prediction, speed, roll, f.growth_rate);
+    (!(f.unstable_turn_brakes && floor >= speed)).then_some(floor)
 }
 
 /// The lowest speed (m/s) from which the prediction model's steady turns at

@@ -652,6 +652,7 @@ fn the_speed_floor_is_where_the_riders_loop_loses_the_turn_and_the_mpc_stops_bra
     floored.bounds.speed_floor = Some(motodyn_control::settings::SpeedFloor {
         growth_rate: 0.05,
         margin: 1.0,
+        unstable_turn_brakes: false,
     });
     let a = run_kind(&slow, ModelKind::S, ControllerKind::Mpc(follows));
     let b = run_kind(&slow, ModelKind::S, ControllerKind::Mpc(floored));
@@ -690,6 +691,7 @@ fn the_speed_floor_follows_the_friction_the_mpc_learns() {
     settings.bounds.speed_floor = Some(motodyn_control::settings::SpeedFloor {
         growth_rate: 0.05,
         margin: 1.0,
+        unstable_turn_brakes: false,
     });
     let mut m = motodyn_mpc::mpc::Mpc::new(settings, Prediction::new(bike, &s, turn))
         .with_speed_floor(speed, roll);
@@ -703,4 +705,22 @@ fn the_speed_floor_follows_the_friction_the_mpc_learns() {
     assert!((m.friction().0 - 0.73).abs() < 0.01, "{:?}", m.friction());
     let learned = m.speed_floor().unwrap();
     assert_eq!(learned, speed, "the turn is unstable at 0.73: {learned}");
+    // With `unstable_turn_brakes`, such a turn gets no floor at all.
+    let mut brakes = m.settings.clone();
+    if let Some(f) = brakes.bounds.speed_floor.as_mut() {
+        f.unstable_turn_brakes = true;
+    }
+    let mut p = Params::default();
+    p.scale_friction(0.73);
+    let bike = S3::new(p).unwrap();
+    let t = steady_turn(&bike, speed, roll, &TrimOptions::default()).unwrap();
+    let turn = TurnReference {
+        phi: t.roll,
+        delta: t.delta,
+        psid: t.psid,
+        tau: t.tau,
+    };
+    let u = motodyn_mpc::mpc::Mpc::new(brakes, Prediction::new(bike, &s, turn))
+        .with_speed_floor(speed, roll);
+    assert_eq!(u.speed_floor(), None);
 }
