@@ -599,18 +599,13 @@ fn the_sideslip_row_and_the_speed_following_yaw_rate_solve_and_hold() {
 fn the_speed_floor_is_where_the_riders_loop_loses_the_turn_and_the_mpc_stops_braking_above_it() {
     use motodyn_control::prediction::Prediction;
     use motodyn_linearize::trim::{TrimOptions, steady_turn};
-    use motodyn_model::laws::TurnReference;
     use motodyn_model::{Params, S3};
     let base = Scenario::reference();
     let roll = -31f64.to_radians();
     let bike = S3::new(Params::default()).unwrap();
-    let t = steady_turn(&bike, 20.0, roll, &TrimOptions::default()).unwrap();
-    let turn = TurnReference {
-        phi: t.roll,
-        delta: t.delta,
-        psid: t.psid,
-        tau: t.tau,
-    };
+    let turn = steady_turn(&bike, 20.0, roll, &TrimOptions::default())
+        .unwrap()
+        .reference();
     let floor =
         motodyn_mpc::mpc::speed_floor(&Prediction::new(bike, &base, turn), 20.0, roll, 0.05);
     assert!((6.0..8.0).contains(&floor), "{floor}");
@@ -675,18 +670,13 @@ fn the_speed_floor_follows_the_friction_the_mpc_learns() {
     use motodyn_control::estimator::Friction;
     use motodyn_control::prediction::Prediction;
     use motodyn_linearize::trim::{TrimOptions, steady_turn};
-    use motodyn_model::laws::TurnReference;
     use motodyn_model::{Params, S3};
     let s = Scenario::reference();
     let (speed, roll) = (28.1, -34.8f64.to_radians());
     let bike = S3::new(Params::default()).unwrap();
-    let t = steady_turn(&bike, speed, roll, &TrimOptions::default()).unwrap();
-    let turn = TurnReference {
-        phi: t.roll,
-        delta: t.delta,
-        psid: t.psid,
-        tau: t.tau,
-    };
+    let turn = steady_turn(&bike, speed, roll, &TrimOptions::default())
+        .unwrap()
+        .reference();
     let mut settings = MpcSettings::default();
     settings.bounds.speed_floor = Some(motodyn_control::settings::SpeedFloor {
         growth_rate: 0.05,
@@ -713,13 +703,9 @@ fn the_speed_floor_follows_the_friction_the_mpc_learns() {
     let mut p = Params::default();
     p.scale_friction(0.73);
     let bike = S3::new(p).unwrap();
-    let t = steady_turn(&bike, speed, roll, &TrimOptions::default()).unwrap();
-    let turn = TurnReference {
-        phi: t.roll,
-        delta: t.delta,
-        psid: t.psid,
-        tau: t.tau,
-    };
+    let turn = steady_turn(&bike, speed, roll, &TrimOptions::default())
+        .unwrap()
+        .reference();
     let u = motodyn_mpc::mpc::Mpc::new(brakes, Prediction::new(bike, &s, turn))
         .with_speed_floor(speed, roll);
     assert_eq!(u.speed_floor(), None);
