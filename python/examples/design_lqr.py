@@ -11,7 +11,8 @@ lowside against the built-in MPC: the Python tutorial of docs/PYTHON.md.
    integrator as a 14th state;
 4. the zero-order-hold discretization at 100 Hz (scipy's expm) and the discrete
    LQR (scipy's solve_discrete_are) on roll, yaw rate, rear slip, brake toward the
-   rider's demand and added steering torque, the tolerances of scenarios/mpc.toml;
+   rider's demand and added steering torque, the LQR's tolerances of
+   scenarios/mpc.toml ([lqr_tolerances]; [tolerances] if absent);
 5. the LQR as a Python controller in `motodyn.closed_loop`, beside "mpc";
 6. one figure: roll, rear brake and added steering torque of both.
 """
@@ -62,7 +63,10 @@ def design(h=0.01):
     e = expm(m)
     ad, bd = e[:14, :14], e[:14, 14:]
     # Outputs: roll, yaw rate, rear slip lambda = (R thrd - x1) / x1 (linearized).
-    t = mpc["tolerances"]
+    # The LQR's own weights: the MPC's [tolerances] were retuned on the
+    # training design, the LQR kept its [lqr_tolerances] (with the MPC's it
+    # lets the rider's brake through and falls).
+    t = mpc.get("lqr_tolerances", mpc["tolerances"])
     rr = motodyn.Params.load().to_dict()["geometry"]["rr"]
     c = np.zeros((3, 14))
     c[0, PHI] = 1 / t["roll"]
