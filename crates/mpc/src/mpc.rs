@@ -584,6 +584,9 @@ pub fn status_name(s: SolverStatus) -> &'static str {
 
 /// The floor in use for `bounds.speed_floor = f`: [`speed_floor`], or none
 /// for a turn already unstable at its own speed when `f.unstable_turn_brakes`.
+/// ([`speed_floor`] says so by returning the turn's speed, which it also
+/// returns for a turn stable at its speed and not 0.25 m/s below: on the
+/// sweep's grid the two are one case, and both get no floor here.)
 fn floor_of<B: Bike>(
     prediction: &Prediction<B>,
     speed: f64,
