@@ -88,6 +88,9 @@ pub struct Mpc<B> {
     /// first step, low-passed (0.5 s) from the state while the rider does not
     /// brake, held from the brake's onset.
     turn_velocity: Option<(f64, f64)>,
+    /// The believed turn's tyre utilization at friction scale 1 (the busier
+    /// tyre's force over its peak force; NaN: not given).
+    turn_utilization: f64,
     /// The share of `bounds.tau_add_max` the turn's tyre utilization leaves
     /// (0 to 1).
     authority: f64,
@@ -137,6 +140,7 @@ impl<B: Bike> Mpc<B> {
             alpha_turn: 0.0,
             turn_velocity: None,
             armed: false,
+            turn_utilization: f64::NAN,
             authority: 1.0,
             turn_tolerances: settings.tolerances.at_utilization(0.0),
             speed_floor: None,
@@ -153,25 +157,48 @@ impl<B: Bike> Mpc<B> {
     }
 
     /// The turn's tyre utilization (0 to 1, the busier tyre's force over its
-    /// peak force, [`motodyn_model::S::utilization`]): the added
-    /// steering torque's authority falls linearly from `bounds.tau_add_max` at
-    /// the first of `bounds.tau_add_utilization` to 0 at the second, and the
-    /// roll's, yaw rate's and brake's tolerances are
-    /// `tolerances.at_utilization(u)` (`tolerances.near_limit`).
+    /// peak force, [`motodyn_model::S::utilization`]) on the road as designed
+    /// (friction scale 1): the added steering torque's authority falls
+    /// linearly from `bounds.tau_add_max` at the first of
+    /// `bounds.tau_add_utilization` to 0 at the second, and the roll's, yaw
+    /// rate's and brake's tolerances are `tolerances.at_utilization(u)`
+    /// (`tolerances.near_limit`). With a friction estimate the utilization in
+    /// use is `u` over the bounds' friction scale ([`Mpc::set_friction`]): the
+    /// turn's forces are what the turn needs, and both peaks scale with the
+    /// magic formula's `Dx` and `Dy`.
     pub fn with_turn_utilization(mut self, u: f64) -> Self {
+        self.turn_utilization = u;
+        self.apply_utilization();
+        self
+    }
+
+    /// The turn's tyre utilization in use: at friction scale 1 over the
+    /// bounds' friction scale (NaN if not given).
+    pub fn turn_utilization(&self) -> f64 {
+        self.turn_utilization / self.friction.1
+    }
+
+    /// The roll's (rad), yaw rate's (rad/s) and brake's (N m) tolerances in
+    /// use in this turn.
+    pub fn turn_tolerances(&self) -> [f64; 3] {
+        self.turn_tolerances
+    }
+
+    /// The tolerances and the steering's authority of the utilization in use.
+    fn apply_utilization(&mut self) {
+        let u = self.turn_utilization();
         self.turn_tolerances = self.settings.tolerances.at_utilization(u);
         self.authority = match self.settings.bounds.tau_add_utilization {
             Some([lo, hi]) if u.is_finite() => ((hi - u) / (hi - lo)).clamp(0.0, 1.0),
             _ => 1.0,
         };
-        self
     }
 
     /// With `bounds.speed_floor`: the believed turn's floor, swept down from
     /// `speed` (m/s) at `roll` (rad) by [`speed_floor`].
     pub fn with_speed_floor(mut self, speed: f64, roll: f64) -> Self {
         if let Some(f) = self.settings.bounds.speed_floor {
-            self.speed_floor = floor_of(&self.prediction, speed, roll, f);
+            self.speed_floor = floor_of(&self.prediction, speed, roll, f, None);
             self.floor_at = Some((speed, roll, self.friction.0));
         }
         self
@@ -229,7 +256,7 @@ impl<B: Bike> Mpc<B> {
                 (self.floor_at, self.settings.bounds.speed_floor)
                 && (mu - at).abs() > 0.02
             {
-                self.speed_floor = floor_of(&self.prediction, speed, roll, f);
+                self.speed_floor = floor_of(&self.prediction, speed, roll, f, self.speed_floor);
                 self.floor_at = Some((speed, roll, mu));
             }
             // The model-error estimate is relative to the model: keep the
@@ -244,6 +271,7 @@ impl<B: Bike> Mpc<B> {
             }
         }
         self.friction.1 = low;
+        self.apply_utilization();
         Ok(())
     }
 
@@ -582,8 +610,9 @@ pub fn status_name(s: SolverStatus) -> &'static str {
     }
 }
 
-/// The floor in use for `bounds.speed_floor = f`: [`speed_floor`], or none
-/// for a turn already unstable at its own speed when `f.unstable_turn_brakes`.
+/// The floor in use for `bounds.speed_floor = f`: [`speed_floor`] (or
+/// [`speed_floor_near`] a floor found before, `near`), or none for a turn
+/// already unstable at its own speed when `f.unstable_turn_brakes`.
 /// ([`speed_floor`] says so by returning the turn's speed, which it also
 /// returns for a turn stable at its speed and not 0.25 m/s below: on the
 /// sweep's grid the two are one case, and both get no floor here.)
@@ -592,9 +621,31 @@ fn floor_of<B: Bike>(
     speed: f64,
     roll: f64,
     f: motodyn_control::settings::SpeedFloor,
+    near: Option<f64>,
 ) -> Option<f64> {
-    let floor = speed_floor(prediction, speed, roll, f.growth_rate);
+    let floor = match near {
+        Some(v) => speed_floor_near(prediction, speed, roll, f.growth_rate, v),
+        None => speed_floor(prediction, speed, roll, f.growth_rate),
+    };
     (!(f.unstable_turn_brakes && floor >= speed)).then_some(floor)
+}
+
+/// The speed floor's sweep step (m/s).
+const FLOOR_STEP: f64 = 0.25;
+
+/// Whether the prediction model's steady turn `t`, linearized with the
+/// rider's law and its integrator inside (no brake, no added torque), has no
+/// mode growing faster than `growth_rate` (1/s).
+fn turn_is_stable<B: Bike>(
+    prediction: &Prediction<B>,
+    t: &motodyn_linearize::trim::TurnTrim,
+    growth_rate: f64,
+) -> bool {
+    let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { t.x[i] } else { 0.0 });
+    let (_, a, _) = prediction.linearize(&xa, &SVector::zeros());
+    let a = DMatrix::from_fn(NXA, NXA, |i, j| a[(i, j)]);
+    motodyn_linearize::eigen::eigenvalues(&a)
+        .is_ok_and(|ev| ev.iter().all(|l| l.re.is_finite() && l.re <= growth_rate))
 }
 
 /// The lowest speed (m/s) from which the prediction model's steady turns at
@@ -609,36 +660,98 @@ pub fn speed_floor<B: Bike>(
     roll: f64,
     growth_rate: f64,
 ) -> f64 {
-    use motodyn_linearize::trim::{TrimOptions, steady_turn, steady_turn_from};
-    const STEP: f64 = 0.25;
-    let bike = &prediction.bike;
+    use motodyn_linearize::trim::{TrimOptions, steady_turn};
     let opts = TrimOptions::default();
-    let v_min = bike.bike().params().magic_formula.v_min.max(0.5);
-    let stable = |t: &motodyn_linearize::trim::TurnTrim| {
-        let xa = SVector::<f64, NXA>::from_fn(|i, _| if i < NX { t.x[i] } else { 0.0 });
-        let (_, a, _) = prediction.linearize(&xa, &SVector::zeros());
-        let a = DMatrix::from_fn(NXA, NXA, |i, j| a[(i, j)]);
-        motodyn_linearize::eigen::eigenvalues(&a)
-            .is_ok_and(|ev| ev.iter().all(|l| l.re.is_finite() && l.re <= growth_rate))
-    };
-    if !(speed.is_finite() && roll.is_finite() && speed > v_min) {
+    if !floor_applies(prediction, speed, roll) {
         return speed;
     }
-    let mut prev = match steady_turn(bike, speed, roll, &opts) {
-        Ok(t) if stable(&t) => t,
+    match steady_turn(&prediction.bike, speed, roll, &opts) {
+        Ok(t) if turn_is_stable(prediction, &t, growth_rate) => {
+            sweep_down(prediction, speed, roll, growth_rate, t)
+        }
+        _ => speed,
+    }
+}
+
+/// [`speed_floor`] searched from a floor found before, `near` (m/s; on the
+/// sweep's grid below `speed`, as [`speed_floor`] gives), for the same turn
+/// on a road believed otherwise: the turn at `speed` is checked, then the
+/// search steps down from `near` while the turns stay stable, or up from it
+/// until one is. A few trims where [`speed_floor`] takes one per 0.25 m/s
+/// from the turn's speed (about 200 from 55 m/s): the re-sweep as the
+/// friction estimate moves runs inside a control step. The same as
+/// [`speed_floor`] where the turns between the floor and `speed` are stable,
+/// as they are in a sweep (`crates/mpc/tests/speed_floor.rs`).
+pub fn speed_floor_near<B: Bike>(
+    prediction: &Prediction<B>,
+    speed: f64,
+    roll: f64,
+    growth_rate: f64,
+    near: f64,
+) -> f64 {
+    use motodyn_linearize::trim::{TrimOptions, steady_turn};
+    let opts = TrimOptions::default();
+    if !floor_applies(prediction, speed, roll) {
+        return speed;
+    }
+    let at_speed = match steady_turn(&prediction.bike, speed, roll, &opts) {
+        Ok(t) if turn_is_stable(prediction, &t, growth_rate) => t,
         _ => return speed,
     };
-    let mut floor = speed;
-    let mut v = speed - STEP;
+    // On the sweep's grid below `speed`, within it.
+    let k = ((speed - near) / FLOOR_STEP).round().max(0.0);
+    let mut v = speed - k * FLOOR_STEP;
+    if k == 0.0 {
+        return sweep_down(prediction, speed, roll, growth_rate, at_speed);
+    }
+    if let Ok(t) = steady_turn(&prediction.bike, v, roll, &opts)
+        && turn_is_stable(prediction, &t, growth_rate)
+    {
+        return sweep_down(prediction, v, roll, growth_rate, t);
+    }
+    // Up from `near` to the first stable turn (the one at `speed` is); each
+    // trim from its own start (continued from an unstable turn far below the
+    // floor, the trim can land on another branch).
+    while v + FLOOR_STEP < speed - 1e-9 {
+        v += FLOOR_STEP;
+        if steady_turn(&prediction.bike, v, roll, &opts)
+            .is_ok_and(|t| turn_is_stable(prediction, &t, growth_rate))
+        {
+            return v;
+        }
+    }
+    speed
+}
+
+/// Whether the floor's sweep applies: a finite turn above the tyre's
+/// low-speed threshold.
+fn floor_applies<B: Bike>(prediction: &Prediction<B>, speed: f64, roll: f64) -> bool {
+    let v_min = prediction.bike.bike().params().magic_formula.v_min.max(0.5);
+    speed.is_finite() && roll.is_finite() && speed > v_min
+}
+
+/// Down from the stable turn `from` at `speed` in steps of 0.25 m/s while the
+/// turns exist and are stable: the last stable speed.
+fn sweep_down<B: Bike>(
+    prediction: &Prediction<B>,
+    speed: f64,
+    roll: f64,
+    growth_rate: f64,
+    from: motodyn_linearize::trim::TurnTrim,
+) -> f64 {
+    use motodyn_linearize::trim::{TrimOptions, steady_turn_from};
+    let opts = TrimOptions::default();
+    let v_min = prediction.bike.bike().params().magic_formula.v_min.max(0.5);
+    let (mut prev, mut floor, mut v) = (from, speed, speed - FLOOR_STEP);
     while v > v_min {
-        match steady_turn_from(bike, v, roll, &prev, &opts) {
-            Ok(t) if stable(&t) => {
+        match steady_turn_from(&prediction.bike, v, roll, &prev, &opts) {
+            Ok(t) if turn_is_stable(prediction, &t, growth_rate) => {
                 floor = v;
                 prev = t;
             }
             _ => break,
         }
-        v -= STEP;
+        v -= FLOOR_STEP;
     }
     floor
 }

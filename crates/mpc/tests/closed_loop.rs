@@ -710,3 +710,138 @@ fn the_speed_floor_follows_the_friction_the_mpc_learns() {
         .with_speed_floor(speed, roll);
     assert_eq!(u.speed_floor(), None);
 }
+
+/// The floor re-found from a floor found before (as the friction estimate
+/// moves, inside a control step) is the full sweep's: for a 31 deg turn from
+/// 20 m/s on roads of 1.0 down to 0.7, searched from each other road's floor
+/// and from the grid's ends, [`speed_floor_near`] and [`speed_floor`] agree
+/// exactly. And a turn unstable at its own speed is found so from any start.
+///
+/// [`speed_floor_near`]: motodyn_mpc::mpc::speed_floor_near
+/// [`speed_floor`]: motodyn_mpc::mpc::speed_floor
+#[test]
+fn the_speed_floor_searched_from_the_last_one_is_the_sweeps() {
+    use motodyn_control::prediction::Prediction;
+    use motodyn_linearize::trim::{TrimOptions, steady_turn};
+    use motodyn_model::{Params, S3};
+    use motodyn_mpc::mpc::{speed_floor, speed_floor_near};
+    let s = Scenario::reference();
+    let prediction = |speed: f64, roll: f64, mu: f64| {
+        let mut p = Params::default();
+        p.scale_friction(mu);
+        let bike = S3::new(p).unwrap();
+        let turn = steady_turn(&bike, speed, roll, &TrimOptions::default())
+            .unwrap()
+            .reference();
+        Prediction::new(bike, &s, turn)
+    };
+    let (speed, roll, growth) = (20.0, -31f64.to_radians(), 0.05);
+    let roads = [1.0, 0.9, 0.8, 0.75, 0.7];
+    let floors: Vec<f64> = roads
+        .iter()
+        .map(|&mu| speed_floor(&prediction(speed, roll, mu), speed, roll, growth))
+        .collect();
+    // The floor moves with the road (else the search is not tried).
+    assert!(floors[4] > floors[0] + 0.5, "{floors:?}");
+    for (&mu, &full) in roads.iter().zip(&floors) {
+        let p = prediction(speed, roll, mu);
+        for &near in floors.iter().chain(&[speed - 0.25, 1.0]) {
+            assert_eq!(
+                speed_floor_near(&p, speed, roll, growth, near),
+                full,
+                "road {mu}, from {near}"
+            );
+        }
+    }
+    // Case 50 of the 1000-case seed-7 design: unstable at its own speed on 0.73.
+    let (speed, roll) = (28.1, -34.8f64.to_radians());
+    let p = prediction(speed, roll, 0.73);
+    assert_eq!(speed_floor(&p, speed, roll, growth), speed);
+    for near in [10.0, 20.1, speed - 0.25] {
+        assert_eq!(speed_floor_near(&p, speed, roll, growth, near), speed);
+    }
+}
+
+/// With a friction estimate the turn's utilization in use is the designed
+/// road's over the bounds' friction scale, and the near-limit tolerances follow
+/// it: the turn's forces are what the turn needs, and the tyres' peaks scale
+/// with the friction (checked on model S: the utilization at a state scales as
+/// 1 / friction). A road learned at 0.65 puts a turn that uses 57 % of the
+/// designed road's grip at the limit (training case 22 of the 200-case honest
+/// design: the MPC that kept the designed road's tolerances steered it down).
+#[test]
+fn the_turns_utilization_follows_the_friction_the_mpc_learns() {
+    use motodyn_control::estimator::Friction;
+    use motodyn_control::prediction::Prediction;
+    use motodyn_linearize::trim::{TrimOptions, steady_turn};
+    use motodyn_model::{Params, S, S3};
+    let s = Scenario::reference();
+    let (speed, roll) = (55.3, -30.1f64.to_radians());
+    let trim = steady_turn(
+        &S::new(Params::default()).unwrap(),
+        speed,
+        roll,
+        &TrimOptions::default(),
+    )
+    .unwrap();
+    let at = |mu: f64| {
+        let mut p = Params::default();
+        p.scale_friction(mu);
+        let [r, f] = S::new(p).unwrap().utilization(&trim.x);
+        r.max(f)
+    };
+    let u = at(1.0);
+    assert!((0.5..0.65).contains(&u), "{u}");
+    assert!(
+        (at(0.65) - u / 0.65).abs() < 1e-12,
+        "{} {}",
+        at(0.65),
+        u / 0.65
+    );
+    let bike = S3::new(Params::default()).unwrap();
+    let turn = steady_turn(&bike, speed, roll, &TrimOptions::default())
+        .unwrap()
+        .reference();
+    let settings = MpcSettings::default();
+    let mut m = motodyn_mpc::mpc::Mpc::new(settings.clone(), Prediction::new(bike, &s, turn))
+        .with_turn_utilization(u);
+    assert_eq!(m.turn_utilization(), u);
+    m.set_friction(Some(Friction {
+        scale: 0.65,
+        sd: 0.01,
+    }))
+    .unwrap();
+    let low = m.friction().1;
+    // The estimate weighed by its sd (0.99 of it), less one sd: 0.6435.
+    assert!((low - 0.6435).abs() < 1e-9, "{:?}", m.friction());
+    assert!((m.turn_utilization() - u / low).abs() < 1e-12);
+    let n = settings
+        .tolerances
+        .near_limit
+        .expect("shipped with near_limit");
+    let used = m.turn_utilization();
+    assert!(
+        u < n.utilization[0] && used > n.utilization[0],
+        "{u} {used}"
+    );
+    assert_eq!(
+        m.turn_tolerances(),
+        settings.tolerances.at_utilization(used)
+    );
+    let designed = settings.tolerances.at_utilization(u);
+    assert_eq!(
+        designed,
+        [
+            settings.tolerances.roll,
+            settings.tolerances.yaw_rate,
+            settings.tolerances.brake
+        ]
+    );
+    // Tighter on the roll and yaw rate, looser on the brake.
+    let [roll, yaw, brake] = m.turn_tolerances();
+    assert!(
+        roll < designed[0] && yaw < designed[1] && brake > 2.0 * designed[2],
+        "{:?}",
+        m.turn_tolerances()
+    );
+}
