@@ -163,9 +163,17 @@ impl<B: Bike> Mpc<B> {
     /// `bounds.tau_add_utilization` to 0 at the second, and the roll's, yaw
     /// rate's and brake's tolerances are `tolerances.at_utilization(u)`
     /// (`tolerances.near_limit`). With a friction estimate the utilization in
-    /// use is `u` over the bounds' friction scale ([`Mpc::set_friction`]): the
-    /// turn's forces are what the turn needs, and both peaks scale with the
-    /// magic formula's `Dx` and `Dy`.
+    /// use is `u` over the prediction model's friction scale (the estimate
+    /// weighed by what the filter knows, [`Mpc::set_friction`]): the turn's
+    /// forces are what the turn needs, and both peaks scale with the magic
+    /// formula's `Dx` and `Dy`. On the 200-case honest training design
+    /// (`campaigns/lowside-wide-honest-train.toml`, 154 cases where a cap
+    /// holds) the MPC reading the filter fails in 5 and reaches the best cap
+    /// less 0.02 in 119 with the designed road's utilization throughout, in 3
+    /// and 121 with this. Over the bounds' scale instead (the estimate less a
+    /// standard deviation) a filter that knows nothing yet puts every turn
+    /// 11 % nearer the limit than designed, and the MPC traded brake for roll
+    /// in turns the oracle brakes through: 3 and 115.
     pub fn with_turn_utilization(mut self, u: f64) -> Self {
         self.turn_utilization = u;
         self.apply_utilization();
@@ -173,9 +181,9 @@ impl<B: Bike> Mpc<B> {
     }
 
     /// The turn's tyre utilization in use: at friction scale 1 over the
-    /// bounds' friction scale (NaN if not given).
+    /// prediction model's friction scale (NaN if not given).
     pub fn turn_utilization(&self) -> f64 {
-        self.turn_utilization / self.friction.1
+        self.turn_utilization / self.friction.0
     }
 
     /// The roll's (rad), yaw rate's (rad/s) and brake's (N m) tolerances in

@@ -763,7 +763,7 @@ fn the_speed_floor_searched_from_the_last_one_is_the_sweeps() {
 }
 
 /// With a friction estimate the turn's utilization in use is the designed
-/// road's over the bounds' friction scale, and the near-limit tolerances follow
+/// road's over the prediction model's friction scale, and the near-limit tolerances follow
 /// it: the turn's forces are what the turn needs, and the tyres' peaks scale
 /// with the friction (checked on model S: the utilization at a state scales as
 /// 1 / friction). A road learned at 0.65 puts a turn that uses 57 % of the
@@ -811,10 +811,10 @@ fn the_turns_utilization_follows_the_friction_the_mpc_learns() {
         sd: 0.01,
     }))
     .unwrap();
-    let low = m.friction().1;
-    // The estimate weighed by its sd (0.99 of it), less one sd: 0.6435.
-    assert!((low - 0.6435).abs() < 1e-9, "{:?}", m.friction());
-    assert!((m.turn_utilization() - u / low).abs() < 1e-12);
+    // The estimate weighed by its sd (0.99 of it): 0.6535.
+    let mu = m.friction().0;
+    assert!((mu - 0.6535).abs() < 1e-9, "{:?}", m.friction());
+    assert!((m.turn_utilization() - u / mu).abs() < 1e-12);
     let n = settings
         .tolerances
         .near_limit
