@@ -105,6 +105,8 @@ pub struct Mpc<B> {
     /// The turn the floor is swept at (speed m/s, roll rad) and the prediction
     /// model's friction scale it was swept with.
     floor_at: Option<(f64, f64, f64)>,
+    /// The floor's searches and their trims.
+    floor_search: FloorSearch,
     /// Whether the rider has braked in this run (the added steering torque is
     /// held at 0 until then unless `bounds.tau_add_before_braking`).
     armed: bool,
@@ -145,6 +147,7 @@ impl<B: Bike> Mpc<B> {
             turn_tolerances: settings.tolerances.at_utilization(0.0),
             speed_floor: None,
             floor_at: None,
+            floor_search: FloorSearch::default(),
             settings,
             prediction,
         }
@@ -206,7 +209,13 @@ impl<B: Bike> Mpc<B> {
     /// `speed` (m/s) at `roll` (rad) by [`speed_floor`].
     pub fn with_speed_floor(mut self, speed: f64, roll: f64) -> Self {
         if let Some(f) = self.settings.bounds.speed_floor {
-            self.speed_floor = floor_of(&self.prediction, speed, roll, f, None);
+            self.speed_floor = floor_of(
+                &mut self.floor_search,
+                &self.prediction,
+                (speed, roll),
+                f,
+                None,
+            );
             self.floor_at = Some((speed, roll, self.friction.0));
         }
         self
@@ -264,7 +273,13 @@ impl<B: Bike> Mpc<B> {
                 (self.floor_at, self.settings.bounds.speed_floor)
                 && (mu - at).abs() > 0.02
             {
-                self.speed_floor = floor_of(&self.prediction, speed, roll, f, self.speed_floor);
+                self.speed_floor = floor_of(
+                    &mut self.floor_search,
+                    &self.prediction,
+                    (speed, roll),
+                    f,
+                    Some(self.speed_floor),
+                );
                 self.floor_at = Some((speed, roll, mu));
             }
             // The model-error estimate is relative to the model: keep the
@@ -618,22 +633,23 @@ pub fn status_name(s: SolverStatus) -> &'static str {
     }
 }
 
-/// The floor in use for `bounds.speed_floor = f`: [`speed_floor`] (or
-/// [`speed_floor_near`] a floor found before, `near`), or none for a turn
-/// already unstable at its own speed when `f.unstable_turn_brakes`.
-/// ([`speed_floor`] says so by returning the turn's speed, which it also
-/// returns for a turn stable at its speed and not 0.25 m/s below: on the
-/// sweep's grid the two are one case, and both get no floor here.)
+/// The floor in use for `bounds.speed_floor = f`: [`FloorSearch::sweep`], or
+/// when found `again` [`FloorSearch::near`] the floor found before, `near`;
+/// none for a turn already unstable at its own speed when
+/// `f.unstable_turn_brakes`. ([`speed_floor`] says so by returning the turn's
+/// speed, which it also returns for a turn stable at its speed and not
+/// 0.25 m/s below: on the sweep's grid the two are one case, and both get no
+/// floor here.)
 fn floor_of<B: Bike>(
+    search: &mut FloorSearch,
     prediction: &Prediction<B>,
-    speed: f64,
-    roll: f64,
+    (speed, roll): (f64, f64),
     f: motodyn_control::settings::SpeedFloor,
-    near: Option<f64>,
+    again: Option<Option<f64>>,
 ) -> Option<f64> {
-    let floor = match near {
-        Some(v) => speed_floor_near(prediction, speed, roll, f.growth_rate, v),
-        None => speed_floor(prediction, speed, roll, f.growth_rate),
+    let floor = match again {
+        Some(near) => search.near(prediction, speed, roll, f.growth_rate, near),
+        None => search.sweep(prediction, speed, roll, f.growth_rate),
     };
     (!(f.unstable_turn_brakes && floor >= speed)).then_some(floor)
 }
@@ -668,100 +684,165 @@ pub fn speed_floor<B: Bike>(
     roll: f64,
     growth_rate: f64,
 ) -> f64 {
-    use motodyn_linearize::trim::{TrimOptions, steady_turn};
-    let opts = TrimOptions::default();
-    if !floor_applies(prediction, speed, roll) {
-        return speed;
-    }
-    match steady_turn(&prediction.bike, speed, roll, &opts) {
-        Ok(t) if turn_is_stable(prediction, &t, growth_rate) => {
-            sweep_down(prediction, speed, roll, growth_rate, t)
-        }
-        _ => speed,
-    }
+    FloorSearch::default().sweep(prediction, speed, roll, growth_rate)
 }
 
-/// [`speed_floor`] searched from a floor found before, `near` (m/s; on the
-/// sweep's grid below `speed`, as [`speed_floor`] gives), for the same turn
-/// on a road believed otherwise: the turn at `speed` is checked, then the
-/// search steps down from `near` while the turns stay stable, or up from it
-/// until one is. A few trims where [`speed_floor`] takes one per 0.25 m/s
-/// from the turn's speed (about 200 from 55 m/s): the re-sweep as the
-/// friction estimate moves runs inside a control step. The same as
-/// [`speed_floor`] where the turns between the floor and `speed` are stable,
-/// as they are in a sweep (`crates/mpc/tests/speed_floor.rs`).
-pub fn speed_floor_near<B: Bike>(
-    prediction: &Prediction<B>,
-    speed: f64,
-    roll: f64,
-    growth_rate: f64,
-    near: f64,
-) -> f64 {
-    use motodyn_linearize::trim::{TrimOptions, steady_turn};
-    let opts = TrimOptions::default();
-    if !floor_applies(prediction, speed, roll) {
-        return speed;
-    }
-    let at_speed = match steady_turn(&prediction.bike, speed, roll, &opts) {
-        Ok(t) if turn_is_stable(prediction, &t, growth_rate) => t,
-        _ => return speed,
-    };
-    // On the sweep's grid below `speed`, within it.
-    let k = ((speed - near) / FLOOR_STEP).round().max(0.0);
-    let mut v = speed - k * FLOOR_STEP;
-    if k == 0.0 {
-        return sweep_down(prediction, speed, roll, growth_rate, at_speed);
-    }
-    if let Ok(t) = steady_turn(&prediction.bike, v, roll, &opts)
-        && turn_is_stable(prediction, &t, growth_rate)
-    {
-        return sweep_down(prediction, v, roll, growth_rate, t);
-    }
-    // Up from `near` to the first stable turn (the one at `speed` is); each
-    // trim from its own start (continued from an unstable turn far below the
-    // floor, the trim can land on another branch).
-    while v + FLOOR_STEP < speed - 1e-9 {
-        v += FLOOR_STEP;
-        if steady_turn(&prediction.bike, v, roll, &opts)
-            .is_ok_and(|t| turn_is_stable(prediction, &t, growth_rate))
+/// The speed floor's searches for one turn, with the trims they found: each
+/// search starts Newton from the trim found before nearest in speed (a
+/// trim from straight running, by continuation in roll, costs many; on a
+/// road believed a little otherwise the old trim is a close start).
+#[derive(Debug, Clone, Default)]
+pub struct FloorSearch {
+    trims: Vec<motodyn_linearize::trim::TurnTrim>,
+}
+
+impl FloorSearch {
+    /// The steady turn at `v` (m/s) and `roll` (rad), from the nearest trim
+    /// found before (kept, replacing one at the same speed), if stable.
+    fn stable_at<B: Bike>(
+        &mut self,
+        prediction: &Prediction<B>,
+        v: f64,
+        roll: f64,
+        growth_rate: f64,
+    ) -> Option<motodyn_linearize::trim::TurnTrim> {
+        use motodyn_linearize::trim::{TrimOptions, steady_turn, steady_turn_from};
+        let opts = TrimOptions::default();
+        let guess = self
+            .trims
+            .iter()
+            .filter(|t| t.roll == roll)
+            .min_by(|a, b| (a.speed - v).abs().total_cmp(&(b.speed - v).abs()));
+        let t = match guess {
+            Some(g) => steady_turn_from(&prediction.bike, v, roll, g, &opts),
+            None => steady_turn(&prediction.bike, v, roll, &opts),
+        }
+        .ok()?;
+        match self
+            .trims
+            .iter_mut()
+            .find(|k| (k.speed - v).abs() < 1e-9 && k.roll == roll)
         {
-            return v;
+            Some(k) => *k = t.clone(),
+            None => self.trims.push(t.clone()),
         }
+        turn_is_stable(prediction, &t, growth_rate).then_some(t)
     }
-    speed
-}
 
-/// Whether the floor's sweep applies: a finite turn above the tyre's
-/// low-speed threshold.
-fn floor_applies<B: Bike>(prediction: &Prediction<B>, speed: f64, roll: f64) -> bool {
-    let v_min = prediction.bike.bike().params().magic_formula.v_min.max(0.5);
-    speed.is_finite() && roll.is_finite() && speed > v_min
-}
-
-/// Down from the stable turn `from` at `speed` in steps of 0.25 m/s while the
-/// turns exist and are stable: the last stable speed.
-fn sweep_down<B: Bike>(
-    prediction: &Prediction<B>,
-    speed: f64,
-    roll: f64,
-    growth_rate: f64,
-    from: motodyn_linearize::trim::TurnTrim,
-) -> f64 {
-    use motodyn_linearize::trim::{TrimOptions, steady_turn_from};
-    let opts = TrimOptions::default();
-    let v_min = prediction.bike.bike().params().magic_formula.v_min.max(0.5);
-    let (mut prev, mut floor, mut v) = (from, speed, speed - FLOOR_STEP);
-    while v > v_min {
-        match steady_turn_from(&prediction.bike, v, roll, &prev, &opts) {
-            Ok(t) if turn_is_stable(prediction, &t, growth_rate) => {
-                floor = v;
-                prev = t;
+    /// [`speed_floor`], keeping the trims.
+    pub fn sweep<B: Bike>(
+        &mut self,
+        prediction: &Prediction<B>,
+        speed: f64,
+        roll: f64,
+        growth_rate: f64,
+    ) -> f64 {
+        let Some(k_max) = grid_size(prediction, speed, roll) else {
+            return speed;
+        };
+        if self
+            .stable_at(prediction, speed, roll, growth_rate)
+            .is_none()
+        {
+            return speed;
+        }
+        let mut floor = speed;
+        for k in 1..=k_max {
+            let v = speed - k as f64 * FLOOR_STEP;
+            if self.stable_at(prediction, v, roll, growth_rate).is_none() {
+                break;
             }
-            _ => break,
+            floor = v;
         }
-        v -= FLOOR_STEP;
+        floor
     }
-    floor
+
+    /// [`speed_floor`] searched from a floor found before, `near` (m/s; on
+    /// the sweep's grid below `speed`, as [`speed_floor`] gives; `None`: none
+    /// was found, the turn was unstable at its speed, and the search starts
+    /// at `speed`), for the same turn on a road believed otherwise: inside a
+    /// control step, as the friction estimate moves. The turn at `speed` is
+    /// checked; from a stable turn at `near` the search steps down while the
+    /// turns stay stable, as the sweep; from an unstable one it steps up three
+    /// times, then bisects on the grid between there and `speed`. Each trim
+    /// starts from the nearest one found before. Where the sweep takes one
+    /// trim per 0.25 m/s from the turn's speed (about 200 from 55 m/s), this
+    /// takes a few as the floor moves a little, and about 10 as it moves up
+    /// far. (Stepping up one by one from an old floor of 8 m/s to a new one
+    /// of 40, each trim from straight running, took a control step of up to
+    /// 1 s on the wide honest campaign; bisecting over the whole grid probes
+    /// the slowest turns, whose trims cost the most.) The same as the sweep
+    /// where the turns are unstable below the floor and stable from it to
+    /// `speed` (one change of stability between `near` and `speed`), as in
+    /// every turn of
+    /// `crates/mpc/tests/closed_loop.rs::the_speed_floor_searched_from_the_last_one_is_the_sweeps`.
+    pub fn near<B: Bike>(
+        &mut self,
+        prediction: &Prediction<B>,
+        speed: f64,
+        roll: f64,
+        growth_rate: f64,
+        near: Option<f64>,
+    ) -> f64 {
+        let Some(k_max) = grid_size(prediction, speed, roll) else {
+            return speed;
+        };
+        if self
+            .stable_at(prediction, speed, roll, growth_rate)
+            .is_none()
+        {
+            return speed;
+        }
+        let grid = |k: usize| speed - k as f64 * FLOOR_STEP;
+        let k_near = near.map_or(0, |v| {
+            (((speed - v) / FLOOR_STEP).round().max(0.0) as usize).min(k_max)
+        });
+        let stable = |k: usize, s: &mut Self| {
+            s.stable_at(prediction, grid(k), roll, growth_rate)
+                .is_some()
+        };
+        if k_near == 0 || stable(k_near, self) {
+            // Down from `near` while the turns stay stable, as the sweep.
+            let mut k = k_near;
+            while k < k_max && stable(k + 1, self) {
+                k += 1;
+            }
+            return grid(k);
+        }
+        // Up: a few steps, then bisection between a stable grid point
+        // (k_stable, `speed` at worst) and an unstable one below it
+        // (k_unstable); the floor is the lowest stable point above an
+        // unstable one.
+        let mut k_unstable = k_near;
+        for _ in 0..3 {
+            if k_unstable == 1 {
+                return speed;
+            }
+            if stable(k_unstable - 1, self) {
+                return grid(k_unstable - 1);
+            }
+            k_unstable -= 1;
+        }
+        let mut k_stable = 0;
+        while k_unstable - k_stable > 1 {
+            let k = (k_stable + k_unstable) / 2;
+            if stable(k, self) {
+                k_stable = k;
+            } else {
+                k_unstable = k;
+            }
+        }
+        grid(k_stable)
+    }
+}
+
+/// The number of the sweep's grid points below `speed` (speed - k 0.25 for k
+/// = 1 ..= it, above the tyre's low-speed threshold), or `None` if the floor
+/// does not apply (a speed or roll not finite, or at or below the threshold).
+fn grid_size<B: Bike>(prediction: &Prediction<B>, speed: f64, roll: f64) -> Option<usize> {
+    let v_min = prediction.bike.bike().params().magic_formula.v_min.max(0.5);
+    (speed.is_finite() && roll.is_finite() && speed > v_min)
+        .then(|| ((speed - v_min) / FLOOR_STEP - 1e-9).floor().max(0.0) as usize)
 }
 
 /// The MPC with the turn's slip-angle margin, if the settings give one.

@@ -714,17 +714,17 @@ fn the_speed_floor_follows_the_friction_the_mpc_learns() {
 /// The floor re-found from a floor found before (as the friction estimate
 /// moves, inside a control step) is the full sweep's: for a 31 deg turn from
 /// 20 m/s on roads of 1.0 down to 0.7, searched from each other road's floor
-/// and from the grid's ends, [`speed_floor_near`] and [`speed_floor`] agree
+/// and from the grid's ends, [`FloorSearch::near`] and [`speed_floor`] agree
 /// exactly. And a turn unstable at its own speed is found so from any start.
 ///
-/// [`speed_floor_near`]: motodyn_mpc::mpc::speed_floor_near
+/// [`FloorSearch::near`]: motodyn_mpc::mpc::FloorSearch::near
 /// [`speed_floor`]: motodyn_mpc::mpc::speed_floor
 #[test]
 fn the_speed_floor_searched_from_the_last_one_is_the_sweeps() {
     use motodyn_control::prediction::Prediction;
     use motodyn_linearize::trim::{TrimOptions, steady_turn};
     use motodyn_model::{Params, S3};
-    use motodyn_mpc::mpc::{speed_floor, speed_floor_near};
+    use motodyn_mpc::mpc::{FloorSearch, speed_floor};
     let s = Scenario::reference();
     let prediction = |speed: f64, roll: f64, mu: f64| {
         let mut p = Params::default();
@@ -745,11 +745,24 @@ fn the_speed_floor_searched_from_the_last_one_is_the_sweeps() {
     assert!(floors[4] > floors[0] + 0.5, "{floors:?}");
     for (&mu, &full) in roads.iter().zip(&floors) {
         let p = prediction(speed, roll, mu);
-        for &near in floors.iter().chain(&[speed - 0.25, 1.0]) {
+        // As in the MPC: the trims of the designed road's sweep as the starts.
+        let mut warm = FloorSearch::default();
+        warm.sweep(&prediction(speed, roll, 1.0), speed, roll, growth);
+        assert_eq!(
+            warm.near(&p, speed, roll, growth, Some(floors[0])),
+            full,
+            "road {mu}, warm"
+        );
+        for near in floors
+            .iter()
+            .chain(&[speed - 0.25, 1.0])
+            .map(|&v| Some(v))
+            .chain([None])
+        {
             assert_eq!(
-                speed_floor_near(&p, speed, roll, growth, near),
+                FloorSearch::default().near(&p, speed, roll, growth, near),
                 full,
-                "road {mu}, from {near}"
+                "road {mu}, from {near:?}"
             );
         }
     }
@@ -757,8 +770,11 @@ fn the_speed_floor_searched_from_the_last_one_is_the_sweeps() {
     let (speed, roll) = (28.1, -34.8f64.to_radians());
     let p = prediction(speed, roll, 0.73);
     assert_eq!(speed_floor(&p, speed, roll, growth), speed);
-    for near in [10.0, 20.1, speed - 0.25] {
-        assert_eq!(speed_floor_near(&p, speed, roll, growth, near), speed);
+    for near in [Some(10.0), Some(20.1), Some(speed - 0.25), None] {
+        assert_eq!(
+            FloorSearch::default().near(&p, speed, roll, growth, near),
+            speed
+        );
     }
 }
 
