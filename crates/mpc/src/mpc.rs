@@ -729,7 +729,8 @@ impl FloorSearch {
         turn_is_stable(prediction, &t, growth_rate).then_some(t)
     }
 
-    /// [`speed_floor`], keeping the trims.
+    /// [`speed_floor`], keeping the trims: the search from the turn's speed
+    /// down ([`FloorSearch::near`] with no floor before).
     pub fn sweep<B: Bike>(
         &mut self,
         prediction: &Prediction<B>,
@@ -737,24 +738,7 @@ impl FloorSearch {
         roll: f64,
         growth_rate: f64,
     ) -> f64 {
-        let Some(k_max) = grid_size(prediction, speed, roll) else {
-            return speed;
-        };
-        if self
-            .stable_at(prediction, speed, roll, growth_rate)
-            .is_none()
-        {
-            return speed;
-        }
-        let mut floor = speed;
-        for k in 1..=k_max {
-            let v = speed - k as f64 * FLOOR_STEP;
-            if self.stable_at(prediction, v, roll, growth_rate).is_none() {
-                break;
-            }
-            floor = v;
-        }
-        floor
+        self.near(prediction, speed, roll, growth_rate, None)
     }
 
     /// [`speed_floor`] searched from a floor found before, `near` (m/s; on
@@ -768,10 +752,10 @@ impl FloorSearch {
     /// starts from the nearest one found before. Where the sweep takes one
     /// trim per 0.25 m/s from the turn's speed (about 200 from 55 m/s), this
     /// takes a few as the floor moves a little, and about 10 as it moves up
-    /// far. (Stepping up one by one from an old floor of 8 m/s to a new one
-    /// of 40, each trim from straight running, took a control step of up to
-    /// 1 s on the wide honest campaign; bisecting over the whole grid probes
-    /// the slowest turns, whose trims cost the most.) The same as the sweep
+    /// far. (A search stepping one by one, each trim from straight running,
+    /// took control steps of up to 1 s on the wide honest campaign; bisecting
+    /// over the whole grid probes the slowest turns, whose trims cost the
+    /// most.) The same as the sweep
     /// where the turns are unstable below the floor and stable from it to
     /// `speed` (one change of stability between `near` and `speed`), as in
     /// every turn of
