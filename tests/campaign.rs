@@ -580,6 +580,21 @@ fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
         Params::default(),
         "the training design's honest controllers believe 1.0 too"
     );
+    // And its large one: the large design's speed, roll and brake.
+    let honest_large = Campaign::load("campaigns/lowside-wide-honest-train-1000.toml").unwrap();
+    assert_eq!(honest_large.cases.len(), 1000);
+    assert_eq!(honest_large.file.axes, honest.file.axes);
+    assert_eq!(honest_large.file.controllers, honest_train.file.controllers);
+    for (a, b) in large.cases.iter().zip(&honest_large.cases) {
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            if i != k {
+                assert_eq!(x, y);
+            }
+        }
+    }
+    for c in &honest_large.cases {
+        assert!(!honest.cases.contains(c) && !honest_train.cases.contains(c));
+    }
 }
 
 /// Six cases of the shipped envelope campaign (one without a turn, one per
