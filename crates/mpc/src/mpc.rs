@@ -634,8 +634,9 @@ pub fn status_name(s: SolverStatus) -> &'static str {
 }
 
 /// The floor in use for `bounds.speed_floor = f`: [`FloorSearch::sweep`], or
-/// when found `again` [`FloorSearch::near`] the floor found before, `near`;
-/// none for a turn already unstable at its own speed when
+/// when found again (`again`: the floor in use before, if any)
+/// [`FloorSearch::near`] it; none for a turn already unstable at its own
+/// speed when
 /// `f.unstable_turn_brakes`. ([`speed_floor`] says so by returning the turn's
 /// speed, which it also returns for a turn stable at its speed and not
 /// 0.25 m/s below: on the sweep's grid the two are one case, and both get no
