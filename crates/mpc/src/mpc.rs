@@ -698,15 +698,16 @@ pub struct FloorSearch {
 }
 
 impl FloorSearch {
-    /// The steady turn at `v` (m/s) and `roll` (rad), from the nearest trim
-    /// found before (kept, replacing one at the same speed), if stable.
+    /// Whether the steady turn at `v` (m/s) and `roll` (rad) exists and is
+    /// stable; its trim starts from the nearest trim found before and is kept
+    /// (replacing one at the same speed).
     fn stable_at<B: Bike>(
         &mut self,
         prediction: &Prediction<B>,
         v: f64,
         roll: f64,
         growth_rate: f64,
-    ) -> Option<motodyn_linearize::trim::TurnTrim> {
+    ) -> bool {
         use motodyn_linearize::trim::{TrimOptions, steady_turn, steady_turn_from};
         let opts = TrimOptions::default();
         let guess = self
@@ -714,20 +715,22 @@ impl FloorSearch {
             .iter()
             .filter(|t| t.roll == roll)
             .min_by(|a, b| (a.speed - v).abs().total_cmp(&(b.speed - v).abs()));
-        let t = match guess {
+        let Ok(t) = (match guess {
             Some(g) => steady_turn_from(&prediction.bike, v, roll, g, &opts),
             None => steady_turn(&prediction.bike, v, roll, &opts),
-        }
-        .ok()?;
+        }) else {
+            return false;
+        };
+        let stable = turn_is_stable(prediction, &t, growth_rate);
         match self
             .trims
             .iter_mut()
             .find(|k| (k.speed - v).abs() < 1e-9 && k.roll == roll)
         {
-            Some(k) => *k = t.clone(),
-            None => self.trims.push(t.clone()),
+            Some(k) => *k = t,
+            None => self.trims.push(t),
         }
-        turn_is_stable(prediction, &t, growth_rate).then_some(t)
+        stable
     }
 
     /// [`speed_floor`], keeping the trims: the search from the turn's speed
@@ -772,20 +775,14 @@ impl FloorSearch {
         let Some(k_max) = grid_size(prediction, speed, roll) else {
             return speed;
         };
-        if self
-            .stable_at(prediction, speed, roll, growth_rate)
-            .is_none()
-        {
+        if !self.stable_at(prediction, speed, roll, growth_rate) {
             return speed;
         }
         let grid = |k: usize| speed - k as f64 * FLOOR_STEP;
         let k_near = near.map_or(0, |v| {
             (((speed - v) / FLOOR_STEP).round().max(0.0) as usize).min(k_max)
         });
-        let stable = |k: usize, s: &mut Self| {
-            s.stable_at(prediction, grid(k), roll, growth_rate)
-                .is_some()
-        };
+        let stable = |k: usize, s: &mut Self| s.stable_at(prediction, grid(k), roll, growth_rate);
         if k_near == 0 || stable(k_near, self) {
             // Down from `near` while the turns stay stable, as the sweep.
             let mut k = k_near;
