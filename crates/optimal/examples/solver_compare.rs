@@ -59,7 +59,10 @@ impl<P: Nlp> ripopt::NlpProblem for Adapter<'_, P> {
         self.jacobian.clone()
     }
     fn jacobian_values(&self, x: &[f64], new_x: bool, v: &mut [f64]) -> bool {
-        self.problem.borrow_mut().jacobian_values(x, new_x, v).is_ok()
+        self.problem
+            .borrow_mut()
+            .jacobian_values(x, new_x, v)
+            .is_ok()
     }
     // Never called: the Hessian is ripopt's limited-memory BFGS.
     fn hessian_structure(&self) -> (Vec<usize>, Vec<usize>) {
@@ -75,8 +78,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .skip(1)
         .map(|a| a.parse::<f64>())
         .collect::<Result<_, _>>()?;
-    let ends = if ends.is_empty() { vec![5.4, 7.0] } else { ends };
-    println!("| problem | variables, constraints | solver | status | iterations | solve [s] | speed drop [m/s] | KKT | violation |");
+    let ends = if ends.is_empty() {
+        vec![5.4, 7.0]
+    } else {
+        ends
+    };
+    println!(
+        "| problem | variables, constraints | solver | status | iterations | solve [s] | speed drop [m/s] | KKT | violation |"
+    );
     println!("| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: |");
     for t_end in ends {
         let mut scenario = Scenario::reference();
