@@ -133,7 +133,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             tol: 1e-6,
             constr_viol_tol: 1e-6,
             max_iter: 3000,
-            max_wall_time: 1200.0,
+            max_wall_time: 600.0,
             print_level: 0,
             ..Default::default()
         };
