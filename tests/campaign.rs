@@ -501,6 +501,31 @@ fn every_case_gets_its_own_sensor_seed_the_same_on_every_call() {
 }
 
 #[test]
+fn the_envelope_with_the_limit_is_the_envelope_and_its_limit() {
+    // Its rows other than the limit's are the envelope campaign's rows (the
+    // same cases, plants and controllers, in the same order), so that a
+    // fraction of the limit belongs to the envelope's figures.
+    let env = Campaign::load("campaigns/lowside-envelope.toml").unwrap();
+    let lim = Campaign::load("campaigns/lowside-envelope-limit.toml").unwrap();
+    assert_eq!(env.cases, lim.cases);
+    assert_eq!(env.file.axes, lim.file.axes);
+    assert_eq!(env.file.plants, lim.file.plants);
+    assert_eq!(env.file.maps, lim.file.maps);
+    let labels =
+        |c: &Campaign| -> Vec<String> { c.controllers.iter().map(|(l, _)| l.clone()).collect() };
+    let (a, b) = (labels(&env), labels(&lim));
+    assert_eq!(b.len(), a.len() + 1);
+    assert_eq!(b[..a.len()], a[..]);
+    assert!(matches!(
+        lim.controllers.last().unwrap().1,
+        CampaignController::Limit(_)
+    ));
+    for k in [0, 57, 269] {
+        assert_eq!(env.case(k).unwrap().plant, lim.case(k).unwrap().plant);
+    }
+}
+
+#[test]
 fn the_shipped_campaigns_load_and_the_mismatch_one_varies_the_plant_alone() {
     let env = Campaign::load("campaigns/lowside-envelope.toml").unwrap();
     let mm = Campaign::load("campaigns/lowside-mismatch.toml").unwrap();
