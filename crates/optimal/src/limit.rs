@@ -40,12 +40,31 @@ type Jv = SMatrix<f64, NXA, NV>;
 
 /// One period's shooting map at a point: the state at its end, and the states
 /// after each of its Runge-Kutta steps but the last, each with its derivatives
-/// in the period's start state and controls where asked.
+/// in the period's start state and controls, and with the front tyre's slip
+/// (value and gradient) at it; the front slip at the period's start node too.
 #[derive(Debug, Clone)]
 struct Period {
     end: Xa,
-    jacobians: Option<(Ja, Jv)>,
-    inner: Vec<(Xa, Option<(Ja, Jv)>)>,
+    jacobians: (Ja, Jv),
+    inner: Vec<(Xa, (Ja, Jv), FrontSlip)>,
+    /// The front slip at the period's start state (the node's).
+    node_slip: FrontSlip,
+}
+
+/// The front tyre's equivalent slip angle (rad) and its gradient over the states.
+type FrontSlip = (f64, [f64; NXA]);
+
+/// The maps of every period at one point, and the front slip at the last node.
+#[derive(Debug, Clone)]
+struct Maps {
+    x: Vec<f64>,
+    periods: Vec<Period>,
+    last_slip: FrontSlip,
+    /// Whether every value (states, slips) is finite: the constraints can be
+    /// evaluated.
+    values_finite: bool,
+    /// Whether every derivative is finite too: the Jacobian can be evaluated.
+    jacobians_finite: bool,
 }
 
 /// Typical sizes of the states in the NLP (its variables are these units).
@@ -155,8 +174,8 @@ pub struct Limit<B> {
     start_point: Vec<f64>,
     sets: Vec<BrakeSet>,
     start_multipliers: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
-    /// The maps of the last point `x` (values and Jacobians), by period.
-    cache: Option<(Vec<f64>, Vec<Period>)>,
+    /// The maps of the last point (values, Jacobians and slips), by period.
+    cache: Option<Maps>,
 }
 
 /// Why the problem could not be posed.
@@ -477,55 +496,67 @@ impl<B: Bike + Sync> Limit<B> {
         )
     }
 
-    /// The maps of every period at `w`, with their Jacobians if asked (cached).
-    fn maps(&mut self, w: &[f64], jacobians: bool) -> Eval<&[Period]> {
-        let fresh = match &self.cache {
-            Some((x, maps)) => {
-                x.as_slice() != w || (jacobians && maps.iter().any(|m| m.jacobians.is_none()))
-            }
-            None => true,
-        };
-        if fresh {
+    /// The maps of every period at `w` with their Jacobians and the front
+    /// slips, in one parallel pass (cached). The Jacobians are computed with
+    /// the values: IPOPT asks for them at almost every point whose constraints
+    /// it evaluates (a trial point it accepts), and the Jacobian's pass
+    /// computes the values again anyway.
+    fn maps(&mut self, w: &[f64]) -> &Maps {
+        if self.cache.as_ref().is_none_or(|m| m.x.as_slice() != w) {
             let n = self.intervals();
             let me = &*self;
-            let maps: Vec<Period> = (0..n)
+            let periods: Vec<Period> = (0..n)
                 .into_par_iter()
                 .map(|k| {
                     let (x, v, t) = (Self::state_at(w, k), Self::control_at(w, k), me.times[k]);
-                    let mut steps: Vec<(Xa, Option<(Ja, Jv)>)> = if jacobians {
-                        me.map_steps_with_jacobians(&x, &v, t)
-                            .into_iter()
-                            .map(|(e, a, b)| (e, Some((a, b))))
-                            .collect()
-                    } else {
-                        me.map_steps(&x, &v, t)
-                            .into_iter()
-                            .map(|e| (e, None))
-                            .collect()
-                    };
-                    let (end, jacobians) = steps.pop().expect("at least one step");
+                    let mut steps: Vec<(Xa, (Ja, Jv), FrontSlip)> = me
+                        .map_steps_with_jacobians(&x, &v, t)
+                        .into_iter()
+                        .map(|(e, a, b)| (e, (a, b), (f64::NAN, [f64::NAN; NXA])))
+                        .collect();
+                    let (end, jacobians, _) = steps.pop().expect("at least one step");
+                    if me.inner_rows() > 0 {
+                        for q in &mut steps {
+                            q.2 = me.front_slip(&q.0);
+                        }
+                    }
                     Period {
                         end,
                         jacobians,
                         inner: steps,
+                        node_slip: me.front_slip(&x),
                     }
                 })
                 .collect();
-            let finite = |(e, j): &(Xa, Option<(Ja, Jv)>)| {
-                e.iter().all(|v| v.is_finite())
-                    && j.as_ref()
-                        .is_none_or(|(a, b)| a.iter().chain(b.iter()).all(|v| v.is_finite()))
-            };
-            if maps
-                .iter()
-                .any(|p| !finite(&(p.end, p.jacobians)) || !p.inner.iter().all(finite))
-            {
-                self.cache = None;
-                return Err(EvalFailed);
-            }
-            self.cache = Some((w.to_vec(), maps));
+            let last_slip = self.front_slip(&Self::state_at(w, n));
+            let finite = |v: &[f64]| v.iter().all(|v| v.is_finite());
+            let inner = self.inner_rows() > 0;
+            let values_finite = periods.iter().all(|p| {
+                finite(p.end.as_slice())
+                    && p.node_slip.0.is_finite()
+                    && p.inner
+                        .iter()
+                        .all(|q| finite(q.0.as_slice()) && (!inner || q.2.0.is_finite()))
+            }) && last_slip.0.is_finite();
+            let jacobians_finite = values_finite
+                && periods.iter().all(|p| {
+                    let jac = |(a, b): &(Ja, Jv)| finite(a.as_slice()) && finite(b.as_slice());
+                    jac(&p.jacobians)
+                        && finite(&p.node_slip.1[..NX])
+                        && p.inner
+                            .iter()
+                            .all(|q| jac(&q.1) && (!inner || finite(&q.2.1[..NX])))
+                })
+                && finite(&last_slip.1[..NX]);
+            self.cache = Some(Maps {
+                x: w.to_vec(),
+                periods,
+                last_slip,
+                values_finite,
+                jacobians_finite,
+            });
         }
-        Ok(&self.cache.as_ref().unwrap().1)
+        self.cache.as_ref().expect("the maps were just cached")
     }
 
     /// Rows of inner rules per period: the front slip and the roll after each
@@ -647,38 +678,29 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         let n = self.intervals();
         let rows = self.inner_rows();
         let inner_off = self.inner_offset();
-        let maps: Vec<(Xa, Vec<Xa>)> = self
-            .maps(w, false)?
-            .iter()
-            .map(|m| (m.end, m.inner.iter().map(|q| q.0).collect()))
-            .collect();
-        for (k, (end, inner)) in maps.iter().enumerate() {
+        let off = n * NXA + n.saturating_sub(1);
+        let maps = self.maps(w);
+        if !maps.values_finite {
+            return Err(EvalFailed);
+        }
+        for (k, p) in maps.periods.iter().enumerate() {
             for i in 0..NXA {
-                g[k * NXA + i] = end[i] / STATE_SCALE[i] - w[(k + 1) * BLOCK + i];
+                g[k * NXA + i] = p.end[i] / STATE_SCALE[i] - w[(k + 1) * BLOCK + i];
             }
+            // The front slip at node k + 1 (the next period's start, or the last).
+            let next = maps.periods.get(k + 1).map_or(maps.last_slip.0, |q| q.node_slip.0);
+            g[off + k] = next / ALPHA_SCALE;
             if rows == 0 {
                 continue;
             }
-            for (j, x) in inner.iter().enumerate() {
-                let alpha = self.front_slip(x).0;
-                if !alpha.is_finite() {
-                    return Err(EvalFailed);
-                }
+            for (j, (x, _, slip)) in p.inner.iter().enumerate() {
                 let r = inner_off + k * rows + 2 * j;
-                g[r] = alpha / ALPHA_SCALE;
+                g[r] = slip.0 / ALPHA_SCALE;
                 g[r + 1] = x[PHI] / STATE_SCALE[PHI];
             }
         }
         for k in 1..n {
             g[n * NXA + k - 1] = w[k * BLOCK + NXA + 1] - w[(k - 1) * BLOCK + NXA + 1];
-        }
-        let off = n * NXA + n.saturating_sub(1);
-        for k in 1..=n {
-            let alpha = self.front_slip(&Self::state_at(w, k)).0;
-            if !alpha.is_finite() {
-                return Err(EvalFailed);
-            }
-            g[off + k - 1] = alpha / ALPHA_SCALE;
         }
         Ok(())
     }
@@ -713,35 +735,13 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
     fn jacobian_values(&mut self, w: &[f64], _: bool, values: &mut [f64]) -> Eval {
         let n = self.intervals();
         let inner_rules = self.inner_rows() > 0;
-        self.maps(w, true)?;
-        let maps = &self.cache.as_ref().expect("the maps are cached").1;
-        // The inner rules' rows: the front slip's gradient and the roll's row
-        // of each step's derivatives, chained.
-        let mut inner_values = Vec::new();
-        if inner_rules {
-            for m in maps.iter() {
-                for (x, j) in &m.inner {
-                    let (a, b) = j.as_ref().expect("Jacobians computed");
-                    let x = SVector::<f64, NX>::from_fn(|i, _| x[i]);
-                    let grad = self.model.slip_gradients(&x).1[1];
-                    for (row, scale) in [(None, ALPHA_SCALE), (Some(PHI), STATE_SCALE[PHI])] {
-                        let d = |col: &dyn Fn(usize) -> f64| match row {
-                            None => (0..NX).map(|i| grad[i] * col(i)).sum::<f64>(),
-                            Some(r) => col(r),
-                        };
-                        for jj in 0..NXA {
-                            inner_values.push(d(&|i| a[(i, jj)]) * STATE_SCALE[jj] / scale);
-                        }
-                        for jj in 0..NV {
-                            inner_values.push(d(&|i| b[(i, jj)]) * CONTROL_SCALE[jj] / scale);
-                        }
-                    }
-                }
-            }
+        let maps = self.maps(w);
+        if !maps.jacobians_finite {
+            return Err(EvalFailed);
         }
         let mut p = 0;
-        for m in maps.iter() {
-            let (a, b) = m.jacobians.as_ref().expect("Jacobians computed");
+        for m in &maps.periods {
+            let (a, b) = &m.jacobians;
             for i in 0..NXA {
                 for j in 0..NXA {
                     values[p] = a[(i, j)] * STATE_SCALE[j] / STATE_SCALE[i];
@@ -760,20 +760,36 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
             values[p + 1] = -1.0;
             p += 2;
         }
+        // The front slip at nodes 1..=n: the next period's start, or the last.
         for k in 1..=n {
-            let (_, grad) = self.front_slip(&Self::state_at(w, k));
+            let grad = maps.periods.get(k).map_or(&maps.last_slip.1, |q| &q.node_slip.1);
             for j in 0..NX {
-                if !grad[j].is_finite() {
-                    return Err(EvalFailed);
-                }
                 values[p] = grad[j] * STATE_SCALE[j] / ALPHA_SCALE;
                 p += 1;
             }
         }
-        if !inner_values.iter().all(|v| v.is_finite()) {
-            return Err(EvalFailed);
+        // The inner rules' rows: the front slip's gradient and the roll's row
+        // of each step's derivatives, chained.
+        if inner_rules {
+            for m in &maps.periods {
+                for (_, (a, b), (_, grad)) in &m.inner {
+                    for (row, scale) in [(None, ALPHA_SCALE), (Some(PHI), STATE_SCALE[PHI])] {
+                        let d = |col: &dyn Fn(usize) -> f64| match row {
+                            None => (0..NX).map(|i| grad[i] * col(i)).sum::<f64>(),
+                            Some(r) => col(r),
+                        };
+                        for jj in 0..NXA {
+                            values[p] = d(&|i| a[(i, jj)]) * STATE_SCALE[jj] / scale;
+                            p += 1;
+                        }
+                        for jj in 0..NV {
+                            values[p] = d(&|i| b[(i, jj)]) * CONTROL_SCALE[jj] / scale;
+                            p += 1;
+                        }
+                    }
+                }
+            }
         }
-        values[p..p + inner_values.len()].copy_from_slice(&inner_values);
         Ok(())
     }
 }
@@ -853,7 +869,9 @@ impl<B: Bike + Sync> Limit<B> {
         let rw = CONTROL_SCALE[V_TAU].powi(-2);
         // The solve's last Jacobians are those at `w` when it ended there.
         let cached: Option<Vec<(Ja, Jv)>> = match &self.cache {
-            Some((x, maps)) if x.as_slice() == w => maps.iter().map(|m| m.jacobians).collect(),
+            Some(maps) if maps.x.as_slice() == w => {
+                Some(maps.periods.iter().map(|m| m.jacobians).collect())
+            }
             _ => None,
         };
         let lin = cached.unwrap_or_else(|| {
