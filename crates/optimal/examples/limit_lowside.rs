@@ -4,23 +4,49 @@
 //! cargo run --release -p motodyn-optimal --example limit_lowside -- [t_end] [substeps] [max_iter] [name=value ...]
 //! (the trailing pairs are IPOPT options: numbers, integers with an `i` suffix, or strings;
 //! MOTODYN_LIMIT_PERIOD=0.005 poses the problem on another control grid;
-//! MOTODYN_LIMIT_THEN_SUBSTEPS=m solves it again with m steps per period from the solution)
+//! MOTODYN_LIMIT_THEN_SUBSTEPS=m solves it again with m steps per period from the solution;
+//! MOTODYN_LIMIT_SCENARIO=FILE another scenario; MOTODYN_LIMIT_PLANT=s plant S instead of S3)
 
-use motodyn_control::{FixedCap, run};
+use motodyn_control::{FixedCap, run_with};
 use motodyn_model::scenario::Scenario;
 use motodyn_model::state::*;
-use motodyn_model::{ModelKind, S3};
+use motodyn_model::{Bike, ModelKind, Params, S, S3};
 use motodyn_optimal::limit::{Limit, LimitSettings};
 use motodyn_optimal::{Nlp, Options};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+type Failure = Box<dyn std::error::Error>;
+
+fn main() -> Result<(), Failure> {
+    let scenario = match std::env::var("MOTODYN_LIMIT_SCENARIO") {
+        Ok(path) => Scenario::load(&path)?,
+        Err(_) => Scenario::reference(),
+    };
+    match std::env::var("MOTODYN_LIMIT_PLANT").as_deref() {
+        Ok("s") => study(scenario, ModelKind::S, |p| Ok(S::new(p)?)),
+        Ok("s3") | Err(_) => study(scenario, ModelKind::S3, |p| Ok(S3::new(p)?)),
+        Ok(other) => Err(format!("MOTODYN_LIMIT_PLANT: s or s3, not `{other}`").into()),
+    }
+}
+
+fn study<B: Bike + Sync>(
+    mut scenario: Scenario,
+    kind: ModelKind,
+    bike: impl Fn(Params) -> Result<B, Failure>,
+) -> Result<(), Failure> {
     let args: Vec<String> = std::env::args().collect();
-    let mut scenario = Scenario::reference();
     if let Some(t) = args.get(1) {
         scenario.run.t_end = t.parse()?;
     }
     let substeps = args.get(2).map_or(Ok(10), |s| s.parse())?;
-    let params = scenario.load_params()?;
+    let mut params = scenario.load_params()?;
+    // MOTODYN_LIMIT_FRICTION: the road's friction scale (a campaign's `road.friction`).
+    let friction = std::env::var("MOTODYN_LIMIT_FRICTION")
+        .ok()
+        .map(|k| k.parse::<f64>())
+        .transpose()?;
+    if let Some(k) = friction {
+        params.scale_friction(k);
+    }
     // MOTODYN_LIMIT_PERIOD: another control grid for the problem (s), for the
     // grid check; the replay is then not the loop's (its period is 0.01 s).
     let period = std::env::var("MOTODYN_LIMIT_PERIOD")
@@ -28,12 +54,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|p| p.parse::<f64>())
         .transpose()?
         .unwrap_or(0.01);
+    // The loop's slide rule, as `motodyn optimal` and campaigns pose it.
     let settings = LimitSettings {
         substeps,
         period,
+        max_sideslip: scenario.run.max_sideslip,
         ..Default::default()
     };
-    let mut limit = Limit::new(&scenario, S3::new(params)?, settings)?;
+    let mut limit = Limit::new(&scenario, bike(params.clone())?, settings)?;
     let (t0, n) = (limit.times[0], limit.intervals());
     println!(
         "nodes from {t0} s, {n} periods, {} variables, {} constraints",
@@ -41,10 +69,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         limit.num_constraints()
     );
     let phi_t = limit.turn_roll();
-    // The best fixed cap, by a scan.
+    // The best fixed cap, by a scan (MOTODYN_LIMIT_CAP=c: start from the cap c).
+    let forced = std::env::var("MOTODYN_LIMIT_CAP")
+        .ok()
+        .map(|c| c.parse::<f64>())
+        .transpose()?;
     let mut best = None;
-    for cap in (10..=500).step_by(10) {
-        let r = run(&scenario, ModelKind::S3, &mut FixedCap { cap: cap as f64 })?;
+    if let Some(cap) = forced {
+        best = Some((cap, run_with(&scenario, &params, kind, &mut FixedCap { cap })?));
+    }
+    for cap in (10..=500).step_by(10).filter(|_| forced.is_none()) {
+        let r = run_with(&scenario, &params, kind, &mut FixedCap { cap: cap as f64 })?;
         if r.held() {
             best = Some((cap as f64, r));
         }
@@ -106,7 +141,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         s.kkt_residual,
         s.max_violation
     );
-    let open = run(&scenario, ModelKind::S3, &mut limit.replay(&s.x))?;
+    let open = run_with(&scenario, &params, kind, &mut limit.replay(&s.x))?;
     println!(
         "open-loop replay: fall {:?}, x1 end {:.5} against {:.5}",
         open.fall_time,
@@ -114,7 +149,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         xs[n][X1]
     );
     let mut replay = limit.tracking_replay(&s.x);
-    let rr = run(&scenario, ModelKind::S3, &mut replay)?;
+    let rr = run_with(&scenario, &params, kind, &mut replay)?;
     let last = rr.samples.last().unwrap();
     println!(
         "replayed end: y1 {:.3} m/s, phi {:.2} deg (turn {:.2}), thrd {:.2} rad/s; OCP end: y1 {:.3}, phi {:.2}",
@@ -167,7 +202,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             period,
             ..Default::default()
         };
-        let mut again = Limit::new(&scenario, S3::new(scenario.load_params()?)?, other)?;
+        let mut again = Limit::new(&scenario, bike(params.clone())?, other)?;
         again.start_from(again.point_from_controls(&controls));
         let l2 = again.solve(&options)?;
         println!(
