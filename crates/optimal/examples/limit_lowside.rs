@@ -76,7 +76,10 @@ fn study<B: Bike + Sync>(
         .transpose()?;
     let mut best = None;
     if let Some(cap) = forced {
-        best = Some((cap, run_with(&scenario, &params, kind, &mut FixedCap { cap })?));
+        best = Some((
+            cap,
+            run_with(&scenario, &params, kind, &mut FixedCap { cap })?,
+        ));
     }
     for cap in (10..=500).step_by(10).filter(|_| forced.is_none()) {
         let r = run_with(&scenario, &params, kind, &mut FixedCap { cap: cap as f64 })?;

@@ -688,7 +688,10 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
                 g[k * NXA + i] = p.end[i] / STATE_SCALE[i] - w[(k + 1) * BLOCK + i];
             }
             // The front slip at node k + 1 (the next period's start, or the last).
-            let next = maps.periods.get(k + 1).map_or(maps.last_slip.0, |q| q.node_slip.0);
+            let next = maps
+                .periods
+                .get(k + 1)
+                .map_or(maps.last_slip.0, |q| q.node_slip.0);
             g[off + k] = next / ALPHA_SCALE;
             if rows == 0 {
                 continue;
@@ -762,7 +765,10 @@ impl<B: Bike + Sync> Nlp for Limit<B> {
         }
         // The front slip at nodes 1..=n: the next period's start, or the last.
         for k in 1..=n {
-            let grad = maps.periods.get(k).map_or(&maps.last_slip.1, |q| &q.node_slip.1);
+            let grad = maps
+                .periods
+                .get(k)
+                .map_or(&maps.last_slip.1, |q| &q.node_slip.1);
             for j in 0..NX {
                 values[p] = grad[j] * STATE_SCALE[j] / ALPHA_SCALE;
                 p += 1;
