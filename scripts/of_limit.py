@@ -99,7 +99,8 @@ def main(argv):
     lines = [
         f"From `python3 scripts/of_limit.py {subject_dir} {limit_dir}`: the controllers of "
         f"`{subject_dir}` over the limit of `{limit_dir}`, "
-        f"{len(limit_rows)} limit rows, {sum(1 for r in limit_rows if r['outcome'] == 'held')} held.",
+        f"{len(limit_rows)} limit rows, {sum(1 for r in limit_rows if r['outcome'] != 'no_turn')} "
+        f"with a turn, {sum(1 for r in limit_rows if r['outcome'] == 'held')} held.",
         "",
         "| plant | controller | cases | of the limit med / p10 / min | at least 0.9 | above the limit (+1e-3 m/s) |",
         "| --- | --- | ---: | --- | ---: | --- |",
