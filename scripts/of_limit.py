@@ -47,11 +47,9 @@ def rows(directory):
 
 
 def quantile(sorted_values, q):
-    """The q-quantile by linear interpolation (numpy's default)."""
-    pos = q * (len(sorted_values) - 1)
-    lo = math.floor(pos)
-    hi = min(lo + 1, len(sorted_values) - 1)
-    return sorted_values[lo] + (pos - lo) * (sorted_values[hi] - sorted_values[lo])
+    """The q-quantile as the campaign's summary takes it (`RatioStats`): the
+    value at index (n - 1) q rounded half away from zero."""
+    return sorted_values[math.floor((len(sorted_values) - 1) * q + 0.5)]
 
 
 def campaign_name(meta, directory):

@@ -63,12 +63,13 @@ def test_fractions_are_the_campaigns_a_fall_counting_zero(tmp_path):
     p = run(tmp_path / "sub", tmp_path / "lim", "--write", page)
     assert p.returncode == 0, p.stderr
     lines = {l.split("|")[2].strip(): l for l in p.stdout.splitlines() if l.startswith("| S |")}
-    # mpc: 5/10 held and a near fall (0): median 0.25, least 0; case 2 has no limit.
-    assert "| 2 | 0.250 / 0.050 / 0.000 | 0 | - |" in lines["mpc"]
+    # mpc: 5/10 held and a near fall (0); case 2 has no limit. The summary's
+    # quantiles (nearest rank, half away from zero): median 0.5, p10 0.
+    assert "| 2 | 0.500 / 0.000 / 0.000 | 0 | - |" in lines["mpc"]
     # rider: a fall (0) and 3/4.
-    assert "| 2 | 0.375 / 0.075 / 0.000 | 0 | - |" in lines["rider"]
+    assert "| 2 | 0.750 / 0.000 / 0.000 | 0 | - |" in lines["rider"]
     text = page.read_text()
-    assert "old" not in text and "0.250 / 0.050 / 0.000" in text and text.endswith("end -->\nb\n")
+    assert "old" not in text and "0.500 / 0.000 / 0.000" in text and text.endswith("end -->\nb\n")
 
 
 def test_a_speed_drop_above_the_limit_is_named(tmp_path):
