@@ -52,7 +52,7 @@ struct Period {
 }
 
 /// The front tyre's equivalent slip angle (rad) and its gradient over the states.
-type FrontSlip = (f64, [f64; NXA]);
+pub type FrontSlip = (f64, [f64; NXA]);
 
 /// The maps of every period at one point, and the front slip at the last node.
 #[derive(Debug, Clone)]
@@ -259,7 +259,7 @@ impl<B: Bike + Sync> Limit<B> {
 
     /// The front tyre's equivalent slip angle at a node's state (rad) and its
     /// gradient over the bike's states.
-    pub fn front_slip(&self, xa: &Xa) -> (f64, [f64; NXA]) {
+    pub fn front_slip(&self, xa: &Xa) -> FrontSlip {
         let x = SVector::<f64, NX>::from_fn(|i, _| xa[i]);
         let (v, g) = self.model.slip_gradients(&x);
         (v[1], g[1])
