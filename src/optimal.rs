@@ -176,7 +176,7 @@ pub fn study(
             (name, &e.run)
         })
         .collect();
-    let (summary, run) = limit_on(scenario, &truth, plant, &starts, opts)?;
+    let (summary, run) = limit_on(scenario, &truth, plant, &starts, None, opts)?;
     entries.insert(
         0,
         Entry {
@@ -190,7 +190,9 @@ pub fn study(
 /// The limit of one campaign case on `plant` with parameters `truth`, solved
 /// from each of `opts.starts`: the best cap's run (of `opts.caps`, searched
 /// here; where every cap falls, the smallest cap's run) and the shipped MPC's
-/// run told the truth. The best solved start's summary, and its controls
+/// run told the truth. Where no start of `opts.starts` solves and the MPC's run
+/// is not among them, the solve is tried once more from the MPC's run (its
+/// report joins the others). The best solved start's summary, and its controls
 /// ridden again in the closed loop.
 ///
 /// # Errors
@@ -202,6 +204,11 @@ pub fn case_limit(
     plant: ModelKind,
     opts: &OptimalOptions,
 ) -> Result<(LimitSummary, ClosedLoopRun)> {
+    let mpc_run = || {
+        let mut omniscient = scenario.clone();
+        omniscient.controller = None;
+        ControllerKind::Mpc(MpcSettings::default()).run(&omniscient, truth, truth, plant)
+    };
     let mut runs: Vec<(String, ClosedLoopRun)> = Vec::new();
     for start in &opts.starts {
         match start {
@@ -219,22 +226,21 @@ pub fn case_limit(
                     }
                 });
             }
-            LimitStart::Mpc => {
-                let mut omniscient = scenario.clone();
-                omniscient.controller = None;
-                let run = ControllerKind::Mpc(MpcSettings::default()).run(
-                    &omniscient,
-                    truth,
-                    truth,
-                    plant,
-                )?;
-                runs.push(("mpc".to_string(), run));
-            }
+            LimitStart::Mpc => runs.push(("mpc".to_string(), mpc_run()?)),
         }
     }
     let starts: Vec<(String, &ClosedLoopRun)> = runs.iter().map(|(n, r)| (n.clone(), r)).collect();
-    limit_on(scenario, truth, plant, &starts, opts)
+    let fallback = || Ok(("mpc".to_string(), mpc_run()?));
+    let fallback: Fallback = if opts.starts.contains(&LimitStart::Mpc) {
+            None
+        } else {
+            Some(&fallback)
+        };
+    limit_on(scenario, truth, plant, &starts, fallback, opts)
 }
+
+/// A start tried only when no other start solved: its name and run.
+type Fallback<'a> = Option<&'a dyn Fn() -> Result<(String, ClosedLoopRun)>>;
 
 /// The limit on `plant` from each start's run; the best solved start's
 /// controls ridden again in the closed loop (the plant `truth`, told the truth).
@@ -243,6 +249,7 @@ fn limit_on(
     truth: &Params,
     plant: ModelKind,
     starts: &[(String, &ClosedLoopRun)],
+    fallback: Fallback,
     opts: &OptimalOptions,
 ) -> Result<(LimitSummary, ClosedLoopRun)> {
     // The loop's verdict and the limit share the slide rule.
@@ -258,6 +265,7 @@ fn limit_on(
             S3::new(truth.clone())?,
             limit_settings,
             starts,
+            fallback,
             opts,
         )?,
         ModelKind::S => solve(
@@ -265,6 +273,7 @@ fn limit_on(
             S::new(truth.clone())?,
             limit_settings,
             starts,
+            fallback,
             opts,
         )?,
         other => {
@@ -298,6 +307,7 @@ fn solve<B: Bike + Sync>(
     bike: B,
     settings: LimitSettings,
     starts: &[(String, &ClosedLoopRun)],
+    fallback: Fallback,
     opts: &OptimalOptions,
 ) -> Result<(LimitSummary, Replay)> {
     let plant = bike.name().to_string();
@@ -318,9 +328,9 @@ fn solve<B: Bike + Sync>(
         max_iter: opts.max_iter,
         ..Default::default()
     };
-    let mut reports = Vec::new();
-    let mut best: Option<(usize, motodyn_optimal::limit::LimitSolution)> = None;
-    for (name, start_run) in starts {
+    // One start's solve: its report, and its solution if it solved.
+    type Attempt = (StartReport, Option<motodyn_optimal::limit::LimitSolution>);
+    let mut attempt = |name: &String, start_run: &ClosedLoopRun| -> Result<Attempt> {
         limit.start_from(limit.point_from_run(start_run));
         let report =
             |status: String, s: Option<&motodyn_optimal::limit::LimitSolution>| StartReport {
@@ -337,15 +347,7 @@ fn solve<B: Bike + Sync>(
                 error: None,
             };
         match limit.solve(&options) {
-            Ok(s) => {
-                reports.push(report(s.solution.status.name().to_string(), Some(&s)));
-                if best
-                    .as_ref()
-                    .is_none_or(|(_, b)| s.speed_drop > b.speed_drop)
-                {
-                    best = Some((reports.len() - 1, s));
-                }
-            }
+            Ok(s) => Ok((report(s.solution.status.name().to_string(), Some(&s)), Some(s))),
             Err(OptimalError::NotSolved(s)) => {
                 let mut r = report(s.status.name().to_string(), None);
                 r.iterations = s.iterations;
@@ -353,9 +355,31 @@ fn solve<B: Bike + Sync>(
                 r.max_violation = s.max_violation;
                 r.solve_s = s.solve_s;
                 r.error = Some(OptimalError::NotSolved(s).to_string());
-                reports.push(r);
+                Ok((r, None))
             }
-            Err(e) => return Err(failed(None, e.to_string())),
+            Err(e) => Err(failed(None, e.to_string())),
+        }
+    };
+    let mut attempts = Vec::new();
+    for (name, start_run) in starts {
+        attempts.push(attempt(name, start_run)?);
+    }
+    if attempts.iter().all(|(_, s)| s.is_none())
+        && let Some(fallback) = fallback
+    {
+        let (name, run) = fallback()?;
+        attempts.push(attempt(&name, &run)?);
+    }
+    let mut reports = Vec::new();
+    let mut best: Option<(usize, motodyn_optimal::limit::LimitSolution)> = None;
+    for (r, s) in attempts {
+        reports.push(r);
+        if let Some(s) = s
+            && best
+                .as_ref()
+                .is_none_or(|(_, b)| s.speed_drop > b.speed_drop)
+        {
+            best = Some((reports.len() - 1, s));
         }
     }
     let Some((won, s)) = best else {

@@ -602,7 +602,7 @@ pub fn campaign_block(dir: &Path) -> Result<(String, String)> {
         "\n{} cases. \"vs best cap\": the cases where the controller brakes at least the best cap's ratio - 0.02, out of those where some cap holds, and its falls there{}{}. Written by `cargo run --release --example results -- --write --campaign {}`.\n",
         s.cases,
         if limit {
-            "; the speed drop over the cases it holds; \"of the limit\": its speed drop over the limit's where the limit holds, a fall or near fall counting 0"
+            "; the speed drop over the cases it holds; \"of the limit\": its speed drop over the limit's where the limit holds, a fall, near fall or slide counting 0"
         } else {
             ""
         },

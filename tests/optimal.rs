@@ -267,3 +267,67 @@ y = "road.friction"
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A case whose limit does not solve from the campaign's starts is tried once
+/// more from the MPC's run; where that fails too, its row is an `error` that
+/// names the campaign's case, both starts and the solver's status.
+#[test]
+fn a_limit_that_does_not_solve_tries_the_mpc_and_names_the_case() {
+    use motodyn::campaign::Campaign;
+    use motodyn::campaign::runner::{Options, Outcome, run};
+    if motodyn_optimal::solver_version().is_none() {
+        assert!(std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_none());
+        return;
+    }
+    let dir = tmp("fallback");
+    let text = std::fs::read_to_string("scenarios/lowside.toml")
+        .unwrap()
+        .replace("t_end = 10.0 ", "t_end = 5.2 ");
+    std::fs::write(dir.join("short.toml"), text).unwrap();
+    let file = r#"
+name = "unsolved"
+scenario = "short.toml"
+plants = ["s3"]
+
+[[controllers]]
+kind = "limit"
+starts = ["best_cap"]
+max_iter = 2
+
+[[axes]]
+path = "road.friction"
+values = [0.9]
+
+[design]
+kind = "grid"
+"#;
+    let c = Campaign::from_toml_str(file, "unsolved.toml", Some(&dir)).unwrap();
+    let rows = run(
+        &c,
+        &dir.join("out"),
+        Options {
+            threads: Some(2),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    assert_eq!(r.outcome, Outcome::Error, "{r:?}");
+    assert_eq!(
+        r.cause.as_deref(),
+        Some("limit_maximum_iterations_exceeded"),
+        "{r:?}"
+    );
+    let e = r.error.as_deref().unwrap();
+    for part in [
+        "case 0 of `unsolved`",
+        "no start solved",
+        "from best_cap: ",
+        "; from mpc: ",
+        "after 2 iterations",
+    ] {
+        assert!(e.contains(part), "{part}: {e}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

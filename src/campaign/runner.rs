@@ -559,7 +559,19 @@ fn run_unit(c: &Campaign, case: usize, p: usize, k: usize) -> Result<Row> {
         .zip(c.cases[case].iter().copied())
         .collect();
     let start = Instant::now();
-    let result = run_controller(&setup, plant, ctrl);
+    // A limit's error names the campaign's case, not only the base scenario.
+    let result = run_controller(&setup, plant, ctrl).map_err(|e| match e {
+        Error::Limit {
+            case: posed,
+            status,
+            message,
+        } => Error::Limit {
+            case: format!("case {case} of `{}` ({posed})", c.file.name),
+            status,
+            message,
+        },
+        e => e,
+    });
     Ok(row_of(
         (
             case,

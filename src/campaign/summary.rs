@@ -58,7 +58,7 @@ pub struct ControllerSummary {
     #[serde(default)]
     pub speed_drop_mps: Option<RatioStats>,
     /// Its speed drop as a fraction of the limit's, over the cases where the
-    /// limit's run held (a fall or near fall counting 0): null without a
+    /// limit's run held (a fall, near fall or slide counting 0): null without a
     /// `limit` controller, and for the limit itself.
     #[serde(default)]
     pub fraction_of_limit: Option<RatioStats>,
@@ -316,7 +316,7 @@ fn knew(c: &Campaign) -> Vec<Knew> {
                     "the plant's true parameters".into(),
                     format!(
                         "everything, in advance: optimal control over the run \
-                         (multiple shooting, {} Runge-Kutta steps per period), from {}",
+                         (multiple shooting, {} Runge-Kutta steps per period), from {}{}",
                         o.substeps,
                         o.starts
                             .iter()
@@ -325,7 +325,12 @@ fn knew(c: &Campaign) -> Vec<Knew> {
                                 crate::optimal::LimitStart::Mpc => "the MPC's run",
                             })
                             .collect::<Vec<_>>()
-                            .join(" and ")
+                            .join(" and "),
+                        if o.starts.contains(&crate::optimal::LimitStart::Mpc) {
+                            ""
+                        } else {
+                            " (the MPC's where it does not solve)"
+                        }
                     ),
                 ),
             };
