@@ -232,10 +232,10 @@ pub fn case_limit(
     let starts: Vec<(String, &ClosedLoopRun)> = runs.iter().map(|(n, r)| (n.clone(), r)).collect();
     let fallback = || Ok(("mpc".to_string(), mpc_run()?));
     let fallback: Fallback = if opts.starts.contains(&LimitStart::Mpc) {
-            None
-        } else {
-            Some(&fallback)
-        };
+        None
+    } else {
+        Some(&fallback)
+    };
     limit_on(scenario, truth, plant, &starts, fallback, opts)
 }
 
@@ -347,7 +347,10 @@ fn solve<B: Bike + Sync>(
                 error: None,
             };
         match limit.solve(&options) {
-            Ok(s) => Ok((report(s.solution.status.name().to_string(), Some(&s)), Some(s))),
+            Ok(s) => Ok((
+                report(s.solution.status.name().to_string(), Some(&s)),
+                Some(s),
+            )),
             Err(OptimalError::NotSolved(s)) => {
                 let mut r = report(s.status.name().to_string(), None);
                 r.iterations = s.iterations;
