@@ -168,6 +168,13 @@ enum Command {
         /// map cell to what happened.
         #[arg(long, value_name = "N", conflicts_with = "resume")]
         case: Option<usize>,
+        /// Measure the controllers against the limit of another campaign's run
+        /// in DIR (`kind = "limit"` there): the same cases on the same truth,
+        /// checked by the rider's run in each case. The limit's rows join this
+        /// campaign's as the controller `limit`, and every other row gets its
+        /// fraction of it, as if solved here.
+        #[arg(long, value_name = "DIR", conflicts_with = "case")]
+        limit_from: Option<PathBuf>,
     },
     /// Write an FMI 2.0 Co-Simulation FMU: the plant (torques in), with
     /// --scenario the scenario plant (rider, brake demand, steering lock and
@@ -610,11 +617,17 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             resume,
             case,
+            limit_from,
         } => {
             if threads == Some(0) {
                 bail!("--threads must be at least 1");
             }
-            let c = motodyn::campaign::Campaign::load(&file)?;
+            let mut c = motodyn::campaign::Campaign::load(&file)?;
+            // Checked before anything runs: the same cases, no limit of its own.
+            let external = limit_from
+                .as_deref()
+                .map(|d| motodyn::campaign::runner::external_limit(&c, d))
+                .transpose()?;
             if let Some(k) = case {
                 writable_dir(&out)?;
                 let (setup, entries) = motodyn::campaign::runner::case_entries(&c, k)?;
@@ -649,7 +662,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 eprintln!("\nstopping: the runs under way finish and are written...");
             });
-            let rows = match motodyn::campaign::runner::run(
+            let mut rows = match motodyn::campaign::runner::run(
                 &c,
                 &out,
                 motodyn::campaign::runner::Options {
@@ -670,6 +683,9 @@ fn run(cli: Cli) -> Result<()> {
                 other => other?,
             };
             let compute = t.elapsed().as_secs_f64();
+            if let Some(limit) = external {
+                motodyn::campaign::runner::join_limit(&mut c, &mut rows, limit)?;
+            }
             let summary = motodyn::campaign::report::write_all(&c, &rows, &out)?;
             print!("{}", motodyn::campaign::summary::summary_table(&summary));
             println!(

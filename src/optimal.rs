@@ -79,7 +79,8 @@ pub struct LimitSummary {
     /// Its solve time (s).
     pub solve_s: f64,
     /// Which start won (`best_cap` or `mpc`; in a campaign `best_cap`, or
-    /// `smallest_falling_cap` where no cap holds).
+    /// `smallest_falling_cap` where no cap holds, or `mpc` where the campaign's
+    /// starts did not solve and the MPC's run did).
     pub start: String,
     /// Every start, reported.
     pub starts: Vec<StartReport>,

@@ -11,6 +11,21 @@ fn tmp(tag: &str) -> PathBuf {
     d
 }
 
+/// A directory for a campaign test with the reference lowside cut at `t_end`
+/// as `short.toml`; `None` where IPOPT is missing (and may be).
+fn short_campaign_dir(tag: &str, t_end: &str) -> Option<PathBuf> {
+    if motodyn_optimal::solver_version().is_none() {
+        assert!(std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_none());
+        return None;
+    }
+    let dir = tmp(tag);
+    let text = std::fs::read_to_string("scenarios/lowside.toml")
+        .unwrap()
+        .replace("t_end = 10.0 ", &format!("t_end = {t_end} "));
+    std::fs::write(dir.join("short.toml"), text).unwrap();
+    Some(dir)
+}
+
 #[test]
 fn optimal_writes_the_limit_beside_the_cap_and_the_mpc() {
     let dir = tmp("short");
@@ -117,15 +132,9 @@ fn optimal_writes_the_limit_beside_the_cap_and_the_mpc() {
 fn a_campaign_with_the_limit_gives_every_controller_its_fraction() {
     use motodyn::campaign::Campaign;
     use motodyn::campaign::runner::{Options, Outcome, run};
-    if motodyn_optimal::solver_version().is_none() {
-        assert!(std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_none());
+    let Some(dir) = short_campaign_dir("campaign", "5.3") else {
         return;
-    }
-    let dir = tmp("campaign");
-    let text = std::fs::read_to_string("scenarios/lowside.toml")
-        .unwrap()
-        .replace("t_end = 10.0 ", "t_end = 5.3 ");
-    std::fs::write(dir.join("short.toml"), text).unwrap();
+    };
     let file = r#"
 name = "with-limit"
 scenario = "short.toml"
@@ -240,6 +249,66 @@ y = "road.friction"
     );
     let jsonl = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
     assert_eq!(jsonl.matches("\"limit\":{").count(), 1);
+    // Another campaign on the same cases and truth, measured against this
+    // limit without solving it (`--limit-from`): its fixed cap gets the very
+    // fraction this campaign gave it.
+    use motodyn::campaign::runner::{external_limit, join_limit};
+    let others = file
+        .replace("name = \"with-limit\"", "name = \"joined\"")
+        .replace(
+            "[[controllers]]\nkind = \"best_cap\"\ncaps = { from = 10.0, to = 500.0, resolution = 1.0 }\n\n[[controllers]]\nkind = \"limit\"\nstarts = [\"best_cap\", \"mpc\"]\n",
+            "[[controllers]]\nkind = \"rider\"\n",
+        );
+    assert!(!others.contains("limit\""), "{others}");
+    let mut c2 = Campaign::from_toml_str(&others, "joined.toml", Some(&dir)).unwrap();
+    let ext = external_limit(&c2, &out).unwrap();
+    let mut rows2 = run(&c2, &dir.join("out2"), Options::default()).unwrap();
+    // The limit campaign has no rider: nothing to check the truth by.
+    let e = join_limit(&mut c2.clone(), &mut rows2.clone(), ext.clone())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cannot be checked"), "{e}");
+    let with_rider = file.replace(
+        "[[controllers]]\nkind = \"fixed_cap\"",
+        "[[controllers]]\nkind = \"rider\"\n\n[[controllers]]\nkind = \"fixed_cap\"",
+    );
+    let c3 = Campaign::from_toml_str(&with_rider, "with-limit.toml", Some(&dir)).unwrap();
+    let out3 = dir.join("out3");
+    let rows3 = run(&c3, &out3, Options::default()).unwrap();
+    let ext = external_limit(&c2, &out3).unwrap();
+    join_limit(&mut c2, &mut rows2, ext).unwrap();
+    let fraction = |rows: &[motodyn::campaign::runner::Row], label: &str| -> Vec<Option<f64>> {
+        rows.iter()
+            .filter(|r| r.controller == label)
+            .map(|r| r.fraction_of_limit)
+            .collect()
+    };
+    assert_eq!(fraction(&rows2, "fixed_cap_70"), fraction(&rows3, "fixed_cap_70"));
+    assert!(fraction(&rows2, "fixed_cap_70").iter().any(|f| f.is_some()));
+    assert_eq!(rows2.iter().filter(|r| r.controller == "limit").count(), 2);
+    let s2 = motodyn::campaign::report::write_all(&c2, &rows2, &dir.join("out2")).unwrap();
+    assert!(
+        s2.controllers
+            .iter()
+            .any(|k| k.controller == "fixed_cap_70" && k.fraction_of_limit.is_some())
+    );
+    // Not the same cases, its own limit, or another truth: each named.
+    let moved = others.replace("values = [0.9]", "values = [0.95]");
+    let c4 = Campaign::from_toml_str(&moved, "moved.toml", Some(&dir)).unwrap();
+    let e = external_limit(&c4, &out3).unwrap_err().to_string();
+    assert!(e.contains("case 0") && e.contains("axis values"), "{e}");
+    let e = external_limit(&c3, &out3).unwrap_err().to_string();
+    assert!(e.contains("a limit of its own"), "{e}");
+    let text = std::fs::read_to_string(dir.join("short.toml"))
+        .unwrap()
+        .replace("torques = [0.0, -500.0, 0.0]", "torques = [0.0, -450.0, 0.0]");
+    std::fs::write(dir.join("softer.toml"), text).unwrap();
+    let softer = others.replace("scenario = \"short.toml\"", "scenario = \"softer.toml\"");
+    let mut c5 = Campaign::from_toml_str(&softer, "softer.toml", Some(&dir)).unwrap();
+    let ext = external_limit(&c5, &out3).unwrap();
+    let mut rows5 = run(&c5, &dir.join("out5"), Options::default()).unwrap();
+    let e = join_limit(&mut c5, &mut rows5, ext).unwrap_err().to_string();
+    assert!(e.contains("not the same truth"), "{e}");
     // Bad entries, named.
     for (bad, field) in [
         ("kind = \"limit\"", "plants = [\"s2\"]"),
@@ -275,15 +344,9 @@ y = "road.friction"
 fn a_limit_that_does_not_solve_tries_the_mpc_and_names_the_case() {
     use motodyn::campaign::Campaign;
     use motodyn::campaign::runner::{Options, Outcome, run};
-    if motodyn_optimal::solver_version().is_none() {
-        assert!(std::env::var_os("MOTODYN_REQUIRE_IPOPT").is_none());
+    let Some(dir) = short_campaign_dir("fallback", "5.2") else {
         return;
-    }
-    let dir = tmp("fallback");
-    let text = std::fs::read_to_string("scenarios/lowside.toml")
-        .unwrap()
-        .replace("t_end = 10.0 ", "t_end = 5.2 ");
-    std::fs::write(dir.join("short.toml"), text).unwrap();
+    };
     let file = r#"
 name = "unsolved"
 scenario = "short.toml"

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -927,4 +927,162 @@ pub fn case_entries(c: &Campaign, case: usize) -> Result<(Setup, Vec<crate::mpc:
         }
     }
     Ok((setup, entries))
+}
+
+/// The limit rows of another campaign's run (`motodyn campaign FILE --limit-from
+/// DIR`): the same cases on the same truth, so this campaign's controllers are
+/// measured against that limit without solving it again.
+#[derive(Debug, Clone)]
+pub struct ExternalLimit {
+    /// The directory they were read from.
+    pub dir: PathBuf,
+    /// The rows, one per case and plant of this campaign.
+    pub rows: Vec<Row>,
+    /// That run's riders (outcome and speed drop by case and plant), to check
+    /// the truth against.
+    riders: RiderRuns,
+}
+
+/// The `rider` rows' outcome and speed drop, by case and plant.
+type RiderRuns = BTreeMap<(usize, String), (Outcome, Option<f64>)>;
+
+fn rider_runs<'a>(rows: impl IntoIterator<Item = &'a Row>) -> RiderRuns {
+    rows.into_iter()
+        .filter(|r| r.controller == "rider")
+        .map(|r| ((r.case, r.plant.clone()), (r.outcome, r.speed_drop_mps)))
+        .collect()
+}
+
+/// The label a joined limit's rows get, as a campaign's own limit has by default.
+const JOINED_LIMIT: &str = "limit";
+
+/// Read the limit of the campaign run in `dir` for the cases of `c`. The limit
+/// controller's rows are those of the label whose rows carry a solve. Checked
+/// before anything runs: `c` has no limit and no `limit` label of its own, and
+/// `dir` has a limit row for every case and plant of `c`, with the same axis
+/// values (by path).
+///
+/// # Errors
+/// [`Error::Report`] naming the file and what does not match.
+pub fn external_limit(c: &Campaign, dir: &Path) -> Result<ExternalLimit> {
+    let jsonl = dir.join("results.jsonl");
+    let bad = |message: String| Error::Report {
+        path: jsonl.display().to_string(),
+        message,
+    };
+    if let Some(own) = limit_label(c) {
+        return Err(bad(format!(
+            "campaign `{}` has a limit of its own (`{own}`); --limit-from is for one without",
+            c.file.name
+        )));
+    }
+    if c.controllers.iter().any(|(l, _)| l == JOINED_LIMIT) {
+        return Err(bad(format!(
+            "campaign `{}` has a controller labelled `{JOINED_LIMIT}` already",
+            c.file.name
+        )));
+    }
+    let text = std::fs::read_to_string(&jsonl).map_err(|e| bad(e.to_string()))?;
+    let mut all = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let row: Row = serde_json::from_str(line)
+            .map_err(|e| bad(format!("line {}: not a campaign row: {e}", i + 1)))?;
+        all.push(row);
+    }
+    let Some(label) = all
+        .iter()
+        .find(|r| r.limit.is_some())
+        .map(|r| r.controller.clone())
+    else {
+        return Err(bad(
+            "no row of a limit controller (none carries a solve)".into(),
+        ));
+    };
+    let riders = rider_runs(&all);
+    let mut by_key: BTreeMap<(usize, String), Row> = BTreeMap::new();
+    for r in all.into_iter().filter(|r| r.controller == label) {
+        by_key.entry((r.case, r.plant.clone())).or_insert(r);
+    }
+    let paths = c.axis_paths();
+    let mut rows = Vec::new();
+    for (case, values) in c.cases.iter().enumerate() {
+        let mine: BTreeMap<String, f64> = paths
+            .iter()
+            .map(|p| p.to_string())
+            .zip(values.iter().copied())
+            .collect();
+        for plant in &c.file.plants {
+            let plant = format!("{plant:?}");
+            let Some(mut r) = by_key.remove(&(case, plant.clone())) else {
+                return Err(bad(format!(
+                    "no `{label}` row for case {case} on plant {plant} (campaign `{}` has {} cases)",
+                    c.file.name,
+                    c.cases.len()
+                )));
+            };
+            if mine != r.values {
+                return Err(bad(format!(
+                    "case {case}: its axis values {:?} are not this campaign's {mine:?}",
+                    r.values
+                )));
+            }
+            r.controller = JOINED_LIMIT.to_string();
+            rows.push(r);
+        }
+    }
+    Ok(ExternalLimit {
+        dir: dir.to_path_buf(),
+        rows,
+        riders,
+    })
+}
+
+/// Join an [`ExternalLimit`] to this campaign's `rows` once they have run:
+/// checks that both ran the same truth (where both have a `rider`, its outcome
+/// the same and its speed drop equal to 1e-9 m/s in every case), then adds
+/// the limit as a controller of `c` (labelled `limit`, as a campaign's own)
+/// and gives every row its fraction of it ([`sort_rows`]).
+///
+/// # Errors
+/// [`Error::Report`] naming the first case where the riders differ, or where
+/// no case has a rider in both.
+pub fn join_limit(c: &mut Campaign, rows: &mut Vec<Row>, limit: ExternalLimit) -> Result<()> {
+    let path = limit.dir.join("results.jsonl").display().to_string();
+    let mine = rider_runs(rows.iter());
+    if !mine.keys().any(|k| limit.riders.contains_key(k)) {
+        return Err(Error::Report {
+            path,
+            message: format!(
+                "no case has a `rider` row in both campaign `{}` and this one: the truth cannot be checked",
+                c.file.name
+            ),
+        });
+    }
+    for (key, (outcome, drop)) in &mine {
+        let Some((o, d)) = limit.riders.get(key) else {
+            continue;
+        };
+        let same_drop = match (drop, d) {
+            (Some(a), Some(b)) => (a - b).abs() <= 1e-9,
+            (None, None) => true,
+            _ => false,
+        };
+        if o != outcome || !same_drop {
+            return Err(Error::Report {
+                path,
+                message: format!(
+                    "case {} on plant {}: the rider's run differs ({outcome:?}, speed drop {drop:?} m/s \
+                     here; {o:?}, {d:?} there): not the same truth",
+                    key.0, key.1
+                ),
+            });
+        }
+    }
+    rows.extend(limit.rows);
+    c.controllers.push((
+        JOINED_LIMIT.to_string(),
+        CampaignController::Limit(crate::optimal::OptimalOptions::default()),
+    ));
+    sort_rows(c, rows);
+    Ok(())
 }
