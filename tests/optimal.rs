@@ -283,7 +283,10 @@ y = "road.friction"
             .map(|r| r.fraction_of_limit)
             .collect()
     };
-    assert_eq!(fraction(&rows2, "fixed_cap_70"), fraction(&rows3, "fixed_cap_70"));
+    assert_eq!(
+        fraction(&rows2, "fixed_cap_70"),
+        fraction(&rows3, "fixed_cap_70")
+    );
     assert!(fraction(&rows2, "fixed_cap_70").iter().any(|f| f.is_some()));
     assert_eq!(rows2.iter().filter(|r| r.controller == "limit").count(), 2);
     let s2 = motodyn::campaign::report::write_all(&c2, &rows2, &dir.join("out2")).unwrap();
@@ -301,14 +304,32 @@ y = "road.friction"
     assert!(e.contains("a limit of its own"), "{e}");
     let text = std::fs::read_to_string(dir.join("short.toml"))
         .unwrap()
-        .replace("torques = [0.0, -500.0, 0.0]", "torques = [0.0, -450.0, 0.0]");
+        .replace(
+            "torques = [0.0, -500.0, 0.0]",
+            "torques = [0.0, -450.0, 0.0]",
+        );
     std::fs::write(dir.join("softer.toml"), text).unwrap();
     let softer = others.replace("scenario = \"short.toml\"", "scenario = \"softer.toml\"");
     let mut c5 = Campaign::from_toml_str(&softer, "softer.toml", Some(&dir)).unwrap();
     let ext = external_limit(&c5, &out3).unwrap();
     let mut rows5 = run(&c5, &dir.join("out5"), Options::default()).unwrap();
-    let e = join_limit(&mut c5, &mut rows5, ext).unwrap_err().to_string();
+    let e = join_limit(&mut c5, &mut rows5, ext)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not the same truth"), "{e}");
+    // On the command line: a directory with no run, named.
+    std::fs::write(dir.join("joined.toml"), &others).unwrap();
+    let nowhere = dir.join("nowhere");
+    let (ok, _, err) = motodyn(&[
+        "campaign",
+        dir.join("joined.toml").to_str().unwrap(),
+        "--out",
+        dir.join("out6").to_str().unwrap(),
+        "--limit-from",
+        nowhere.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("nowhere/results.jsonl"), "{err}");
+    assert!(!dir.join("out6").join("results.jsonl").exists());
     // Bad entries, named.
     for (bad, field) in [
         ("kind = \"limit\"", "plants = [\"s2\"]"),

@@ -995,7 +995,7 @@ pub fn external_limit(c: &Campaign, dir: &Path) -> Result<ExternalLimit> {
         .map(|r| r.controller.clone())
     else {
         return Err(bad(
-            "no row of a limit controller (none carries a solve)".into(),
+            "no row of a limit controller (none carries a solve)".into()
         ));
     };
     let riders = rider_runs(&all);
