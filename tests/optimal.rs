@@ -295,6 +295,13 @@ y = "road.friction"
             .iter()
             .any(|k| k.controller == "fixed_cap_70" && k.fraction_of_limit.is_some())
     );
+    // What the joined limit knew is what its rows show: both starts.
+    let knew = s2.knew.iter().find(|k| k.controller == "limit").unwrap();
+    assert!(
+        knew.information
+            .contains("from the best cap's run and the MPC's run"),
+        "{knew:?}"
+    );
     // Not the same cases, its own limit, or another truth: each named.
     let moved = others.replace("values = [0.9]", "values = [0.95]");
     let c4 = Campaign::from_toml_str(&moved, "moved.toml", Some(&dir)).unwrap();

@@ -938,6 +938,10 @@ pub struct ExternalLimit {
     pub dir: PathBuf,
     /// The rows, one per case and plant of this campaign.
     pub rows: Vec<Row>,
+    /// The limit's settings as its rows show them (what the summary says it
+    /// knew): the Runge-Kutta steps per period, and the starts every solve
+    /// was tried from (a start in only some, the fallback, is not one).
+    pub options: crate::optimal::OptimalOptions,
     /// That run's riders (outcome and speed drop by case and plant), to check
     /// the truth against.
     riders: RiderRuns,
@@ -1030,10 +1034,52 @@ pub fn external_limit(c: &Campaign, dir: &Path) -> Result<ExternalLimit> {
             rows.push(r);
         }
     }
+    let options = options_shown(&rows).map_err(bad)?;
     Ok(ExternalLimit {
         dir: dir.to_path_buf(),
         rows,
+        options,
         riders,
+    })
+}
+
+/// A limit's settings from its rows' solves: their substeps (one for all), and
+/// the starts found in every solve's reports, in the order they were tried.
+fn options_shown(rows: &[Row]) -> std::result::Result<crate::optimal::OptimalOptions, String> {
+    use crate::optimal::LimitStart;
+    let solves: Vec<&crate::optimal::LimitSummary> =
+        rows.iter().filter_map(|r| r.limit.as_deref()).collect();
+    let Some(first) = solves.first() else {
+        return Err("no limit row of these cases carries a solve".into());
+    };
+    if let Some(other) = solves.iter().find(|s| s.substeps != first.substeps) {
+        return Err(format!(
+            "the limit's rows were solved with {} and {} Runge-Kutta steps per period",
+            first.substeps, other.substeps
+        ));
+    }
+    let kind = |name: &str| match name {
+        "best_cap" | "smallest_falling_cap" => Some(LimitStart::BestCap),
+        "mpc" => Some(LimitStart::Mpc),
+        _ => None,
+    };
+    let starts: Vec<LimitStart> = first
+        .starts
+        .iter()
+        .filter_map(|r| kind(&r.start))
+        .filter(|k| {
+            solves
+                .iter()
+                .all(|s| s.starts.iter().any(|r| kind(&r.start) == Some(*k)))
+        })
+        .collect();
+    if starts.is_empty() {
+        return Err("no start is common to every solve of the limit's rows".into());
+    }
+    Ok(crate::optimal::OptimalOptions {
+        substeps: first.substeps,
+        starts,
+        ..Default::default()
     })
 }
 
@@ -1081,7 +1127,7 @@ pub fn join_limit(c: &mut Campaign, rows: &mut Vec<Row>, limit: ExternalLimit) -
     rows.extend(limit.rows);
     c.controllers.push((
         JOINED_LIMIT.to_string(),
-        CampaignController::Limit(crate::optimal::OptimalOptions::default()),
+        CampaignController::Limit(limit.options),
     ));
     sort_rows(c, rows);
     Ok(())
